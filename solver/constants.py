@@ -1,0 +1,17 @@
+"""Physical constants and numerical settings shared by the solver (SI units)."""
+import math
+
+R0_EARTH_M = 6378137.0          # m, equatorial radius (paper: 6378.137 km)
+G0_M_S2 = 9.80665               # m/s^2, standard gravity
+OMEGA_EARTH_RAD_S = 7.292115e-5  # rad/s, Earth rotation rate (only sets V0)
+DEG = math.pi / 180.0           # rad per degree
+
+# U.S. Standard Atmosphere 1976 constants
+R_AIR_J_KG_K = 287.05287        # J/(kg K), specific gas constant of air
+GAMMA_AIR = 1.4                 # ratio of specific heats
+P_SEA_LEVEL_PA = 101325.0       # Pa
+T_SEA_LEVEL_K = 288.15          # K
+R_EARTH_GEOPOT_M = 6356766.0    # m, radius used for geopotential altitude in US 1976
+
+# One Numba policy for every kernel (ARCHITECTURE.md point 2).
+NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")

@@ -1,0 +1,208 @@
+"""Numba kernels of the `paper` mode: one layer of the label-setting sweep (sections 3.1-3.4, MODEL.md)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .constants import NUMBA_OPTS
+from .layout import (C_EVALUATED, C_FEASIBLE, C_PRUNED_QALPHA, C_PRUNED_STALL, C_PRUNED_TRIM, S_ALPHA, S_ALPHA_TRIM,
+                     S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T, S_V)
+from .params import (P_AMAX, P_DROP1, P_GF, P_MU, P_QAMAX, P_S, P_T1, P_T2, P_TRIM, P_VF, P_WG, P_WT, P_WV)
+from .physics import _bracket, alpha_program, thrust_mdot
+
+PAR_OPTS = dict(NUMBA_OPTS, parallel=True)
+TINY = 1e-300
+
+
+@njit(**NUMBA_OPTS)
+def cl_at(alpha, km, wm, aero_alpha, aero_c):
+    """A table coefficient at alpha with a precomputed Mach bracket (km, wm)."""
+    ka, wa = _bracket(alpha, aero_alpha)
+    return ((1 - wa) * ((1 - wm) * aero_c[ka, km] + wm * aero_c[ka, km + 1])
+            + wa * ((1 - wm) * aero_c[ka + 1, km] + wm * aero_c[ka + 1, km + 1]))
+
+
+@njit(**NUMBA_OPTS)
+def invert_at(cl, km, wm, aero_alpha, aero_cl):
+    """Trim alpha for cl at a Mach bracket, clamped to the table; returns (alpha, clamped)."""
+    na = aero_alpha.shape[0]
+    if cl <= (1 - wm) * aero_cl[0, km] + wm * aero_cl[0, km + 1]:
+        return aero_alpha[0], True
+    if cl >= (1 - wm) * aero_cl[na - 1, km] + wm * aero_cl[na - 1, km + 1]:
+        return aero_alpha[na - 1], True
+    lo, hi = 0, na - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if (1 - wm) * aero_cl[mid, km] + wm * aero_cl[mid, km + 1] <= cl:
+            lo = mid
+        else:
+            hi = mid
+    v0 = (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1]
+    v1 = (1 - wm) * aero_cl[hi, km] + wm * aero_cl[hi, km + 1]
+    return aero_alpha[lo] + (cl - v0) / (v1 - v0) * (aero_alpha[hi] - aero_alpha[lo]), False
+
+
+@njit(**NUMBA_OPTS)
+def paper_arc(V, gin, m, t, rk, ri, cosd, sind, alpha, q, km, wm, p_amb, P, aero_alpha, aero_cl, aero_cd):
+    """One arc (k, j-1) -> (i, j) as MODEL.md states the paper's method.
+
+    Returns (dt, V_end, gamma_arc, m_end, t_end, alpha_trim, trim_bad, L, D).
+    """
+    ds = math.sqrt(max(ri * ri + rk * rk - 2.0 * ri * rk * cosd, 0.0))
+    gam = math.atan2(ri * cosd - rk, ri * sind)
+    dt = ds / V
+    g = P[P_MU] / (rk * rk)
+    t1, t2 = P[P_T1], P[P_T2]
+    st0 = 1 if t < t1 else (2 if t < t2 else 0)
+    T0, _ = thrust_mdot(st0, p_amb, P)
+    cg = math.cos(gam)
+    # Eq 2 solved for L (eq 23 plus the m V^2 cos(gamma)/r term it drops).
+    gdot = (gam - gin) / dt if dt > 0.0 else 0.0
+    L = m * V * gdot + m * g * cg - m * V * V * cg / rk - T0 * math.sin(alpha)
+    qs = q * P[P_S]
+    cl = L / qs if qs > TINY else (1e30 if L > 0 else -1e30)
+    a_trim, clamped = invert_at(cl, km, wm, aero_alpha, aero_cl)
+    trim_bad = clamped or abs(a_trim) > P[P_AMAX]
+    D = qs * cl_at(a_trim, km, wm, aero_alpha, aero_cd)
+    # Thrust integrates only while a stage burns; the arc is split at t1 and t2 (MODEL.md).
+    ca, sgam = math.cos(alpha), math.sin(gam)
+    tt, rem, Vn, mn = t, dt, V, m
+    for _ in range(3):
+        if rem <= 0.0:
+            break
+        if tt < t1:
+            st, seg_end = 1, t1
+        elif tt < t2:
+            st, seg_end = 2, t2
+        else:
+            st, seg_end = 0, math.inf
+        h = min(rem, seg_end - tt)
+        T, md = thrust_mdot(st, p_amb, P)
+        Vn += ((T * ca - D) / mn - g * sgam) * h
+        mn -= md * h
+        tt += h
+        rem -= h
+        if st == 1 and tt >= t1:
+            mn -= P[P_DROP1]
+    return dt, Vn, gam, mn, t + dt, a_trim, trim_bad, L, D
+
+
+@njit(**PAR_OPTS)
+def paper_layer(K, r_prev, r_cur, beta, cosb, sinb, rho, p_amb, a_snd,
+                p_prev, st_prev, p_out, par_out, st_out, cnt,
+                P, aero_alpha, aero_mach, aero_cl, aero_cd, signed_cost):
+    """Fill layer j's labels p_out, parents par_out and states st_out from layer j-1 (eqs 14-16, 26-27).
+
+    cnt[i, :] receives per-node arc counters. Unreached nodes keep p = inf and parent = -1.
+    """
+    m = p_prev.shape[0]
+    src_alpha = np.empty(m)
+    src_q = np.empty(m)
+    src_km = np.empty(m, np.int64)
+    src_wm = np.empty(m)
+    src_ok = np.zeros(m, np.bool_)
+    qa_max = P[P_QAMAX]
+    for k in prange(m):
+        if math.isfinite(p_prev[k]):
+            V = st_prev[k, S_V]
+            a = alpha_program(st_prev[k, S_T], P)
+            q = 0.5 * rho * V * V
+            src_alpha[k] = a
+            src_q[k] = q
+            km, wm = _bracket(V / a_snd, aero_mach)
+            src_km[k] = km
+            src_wm[k] = wm
+            src_ok[k] = abs(q * a) <= qa_max
+    VF, GF = P[P_VF], P[P_GF]
+    WT, WV, WG = P[P_WT], P[P_WV], P[P_WG]
+    enforce = P[P_TRIM] > 0.5
+    for i in prange(m):
+        k_lo = max(0, i - K + 1)
+        nk = i - k_lo + 1
+        b_dt = np.empty(nk)
+        b_dv = np.empty(nk)
+        b_dg = np.empty(nk)
+        b_ok = np.zeros(nk, np.bool_)
+        dt_max = 0.0
+        dv_max = 0.0
+        dg_max = 0.0
+        c_eval = 0
+        c_feas = 0
+        c_qa = 0
+        c_stall = 0
+        c_trim = 0
+        cbi, sbi = cosb[i], sinb[i]
+        for kk in range(nk):
+            k = k_lo + kk
+            if not math.isfinite(p_prev[k]):
+                continue
+            c_eval += 1
+            if not src_ok[k]:
+                c_qa += 1
+                continue
+            cosd = cbi * cosb[k] + sbi * sinb[k]
+            sind = sbi * cosb[k] - cbi * sinb[k]
+            dt, Vn, gam, _, _, _, trim_bad, _, _ = paper_arc(
+                st_prev[k, S_V], st_prev[k, S_GAMMA], st_prev[k, S_M], st_prev[k, S_T], r_prev, r_cur, cosd, sind,
+                src_alpha[k], src_q[k], src_km[k], src_wm[k], p_amb, P, aero_alpha, aero_cl, aero_cd)
+            if enforce and trim_bad:
+                c_trim += 1
+                continue
+            if not (Vn > 0.0) or not math.isfinite(dt):
+                c_stall += 1
+                continue
+            c_feas += 1
+            b_ok[kk] = True
+            b_dt[kk] = dt
+            if signed_cost:
+                b_dv[kk] = VF - Vn
+                b_dg[kk] = GF - gam
+            else:
+                b_dv[kk] = abs(VF - Vn)
+                b_dg[kk] = abs(GF - gam)
+            dt_max = max(dt_max, dt)
+            dv_max = max(dv_max, abs(VF - Vn))
+            dg_max = max(dg_max, abs(GF - gam))
+        cnt[i, C_EVALUATED] += c_eval
+        cnt[i, C_FEASIBLE] += c_feas
+        cnt[i, C_PRUNED_QALPHA] += c_qa
+        cnt[i, C_PRUNED_STALL] += c_stall
+        cnt[i, C_PRUNED_TRIM] += c_trim
+        p_out[i] = math.inf
+        par_out[i] = -1
+        if c_feas == 0:
+            continue
+        # Eq 27 maxima over the feasible arcs entering this node; guard an all-equal set.
+        it = 1.0 / dt_max if dt_max > 0 else 0.0
+        iv = 1.0 / dv_max if dv_max > 0 else 0.0
+        ig = 1.0 / dg_max if dg_max > 0 else 0.0
+        best = math.inf
+        bk = -1
+        for kk in range(nk):
+            if b_ok[kk]:
+                lab = p_prev[k_lo + kk] + (WT * b_dt[kk] * it + WV * b_dv[kk] * iv + WG * b_dg[kk] * ig)
+                if lab < best:
+                    best = lab
+                    bk = k_lo + kk
+        k = bk
+        cosd = cbi * cosb[k] + sbi * sinb[k]
+        sind = sbi * cosb[k] - cbi * sinb[k]
+        dt, Vn, gam, mn, tn, a_trim, _, L, D = paper_arc(
+            st_prev[k, S_V], st_prev[k, S_GAMMA], st_prev[k, S_M], st_prev[k, S_T], r_prev, r_cur, cosd, sind,
+            src_alpha[k], src_q[k], src_km[k], src_wm[k], p_amb, P, aero_alpha, aero_cl, aero_cd)
+        p_out[i] = best
+        par_out[i] = k
+        st_out[i, S_T] = tn
+        st_out[i, S_V] = Vn
+        st_out[i, S_GAMMA] = gam
+        st_out[i, S_M] = mn
+        st_out[i, S_R] = r_cur
+        st_out[i, S_BETA] = beta[i]
+        st_out[i, S_ALPHA] = src_alpha[k]
+        st_out[i, S_ALPHA_TRIM] = a_trim
+        st_out[i, S_QALPHA] = src_q[k] * src_alpha[k]
+        st_out[i, S_LIFT] = L
+        st_out[i, S_DRAG] = D
+        st_out[i, S_CTRL] = k

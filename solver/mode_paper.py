@@ -1,0 +1,83 @@
+"""The `paper` arc model: one label per geometric node, arcs from the K nodes in the field of view."""
+from __future__ import annotations
+
+import numpy as np
+
+from .grid import layer_radii, range_angles
+from .kernels_paper import paper_layer
+from .layout import NC, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_R, S_T, S_V
+from .params import pack
+from .physics import atmosphere
+from .problem import Problem
+from .sweep import Layer
+
+
+class PaperModel:
+    """Arc model for mode `paper` (MODEL.md): geometric chords, trim lift, eq 26 cost."""
+
+    name = "paper"
+    saturated_controls = False   # re-simulation holds alpha exactly as the network used it
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.P, self.tab = pack(problem)
+        self.radii = layer_radii(problem)
+        self.beta = range_angles(problem)
+        self.cosb = np.cos(self.beta)
+        self.sinb = np.sin(self.beta)
+        self.n_layers = problem.grid.n
+        self.width = problem.grid.m
+        self.signed = problem.options.paper_cost == "signed"
+
+    def first_layer(self) -> Layer:
+        mi = self.problem.mission
+        m = self.width
+        lay = Layer.empty(m)
+        lay.p[0] = 0.0
+        s = lay.state[0]
+        s[S_T], s[S_V], s[S_GAMMA] = mi.t0, mi.initial_speed, mi.gamma0
+        s[S_M], s[S_R], s[S_BETA] = self.problem.vehicle.liftoff_mass, self.radii[0], self.beta[0]
+        s[S_CTRL] = -1
+        lay.state[:, S_R] = self.radii[0]
+        lay.state[:, S_BETA] = self.beta
+        return lay
+
+    def step(self, j: int, prev: Layer, counters: np.ndarray) -> Layer:
+        """Layer j (0-based) from layer j-1; adds this layer's arc counts to counters."""
+        t = self.tab
+        rho, p_amb, a_snd, _ = atmosphere(self.radii[j - 1] - self.P[0], t.atm_h, t.atm_t, t.atm_logp,
+                                          t.atm_logrho)
+        out = Layer.empty(self.width)
+        out.state[:, S_R] = self.radii[j]
+        out.state[:, S_BETA] = self.beta
+        cnt = np.zeros((self.width, NC), np.int64)
+        paper_layer(self.problem.grid.K, self.radii[j - 1], self.radii[j], self.beta, self.cosb, self.sinb,
+                    rho, p_amb, a_snd, prev.p, prev.state, out.p, out.parent, out.state, cnt,
+                    self.P, t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd, self.signed)
+        counters += cnt.sum(axis=0)
+        return out
+
+    def goal_key(self, layer: Layer, mask: np.ndarray) -> np.ndarray:
+        """The goal is the reachable top node with the smallest label."""
+        return layer.p
+
+    def waypoints(self, states: np.ndarray) -> dict:
+        """The trajectory at the path's nodes. alpha[k] is the program alpha on the arc leaving node k."""
+        return _waypoints_from_states(states)
+
+    def positions(self, layer: Layer) -> np.ndarray:
+        return layer.state[:, [S_R, S_BETA]]
+
+
+def _waypoints_from_states(states: np.ndarray) -> dict:
+    n = states.shape[0]
+    alpha = np.empty(n)
+    alpha_trim = np.empty(n)
+    alpha[:-1] = states[1:, S_ALPHA]
+    alpha[-1] = states[-1, S_ALPHA] if n > 1 else 0.0
+    alpha_trim[:-1] = states[1:, S_ALPHA_TRIM]
+    alpha_trim[-1] = states[-1, S_ALPHA_TRIM] if n > 1 else 0.0
+    return dict(t=states[:, S_T].copy(), V=states[:, S_V].copy(), gamma=states[:, S_GAMMA].copy(),
+                m=states[:, S_M].copy(), r=states[:, S_R].copy(), beta=states[:, S_BETA].copy(), alpha=alpha,
+                alpha_trim=alpha_trim)
+

@@ -1,0 +1,89 @@
+"""Pack a Problem into plain float64 arrays for the Numba kernels (pure core, no objects inside)."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .problem import Problem
+
+# Indices into the packed parameter vector P.
+P_R0 = 0          # m, Earth radius
+P_MU = 1          # m^3/s^2, g0 R0^2
+P_G0 = 2          # m/s^2
+P_S = 3           # m^2, reference area
+P_T1 = 4          # s, stage-1 burnout (absolute time)
+P_T2 = 5          # s, stage-2 burnout (absolute time)
+P_TVAC1 = 6       # N
+P_TVAC2 = 7       # N
+P_AE1 = 8         # m^2
+P_AE2 = 9         # m^2
+P_MDOT1 = 10      # kg/s
+P_MDOT2 = 11      # kg/s
+P_DROP1 = 12      # kg, stage-1 inert mass dropped at t1
+P_QAMAX = 13      # Pa rad
+P_AMAX = 14       # rad
+P_AP_T0 = 15      # s, eq 9 t0 (absolute)
+P_AP_A1 = 16      # rad
+P_AP_TAU = 17     # s, 1/a
+P_AP_A2 = 18      # rad
+P_VF = 19         # m/s
+P_GF = 20         # rad
+P_RF = 21         # m, top-layer radius
+P_WT = 22
+P_WV = 23
+P_WG = 24
+P_TRIM = 25       # 1.0 if enforce_trim
+P_DTMAX = 26      # s, dynamic-mode RK4 step
+P_AERO_SCALE = 27  # 1.0 normally; 0.0 switches aerodynamic forces off (vacuum tests)
+P_THRUST_SCALE = 28  # 1.0 normally; 0.0 switches thrust off (coast tests)
+P_M_BURNOUT2 = 29  # kg, mass at stage-2 burnout (upper mass + stage-2 inert)
+N_PARAMS = 30
+
+
+class Tables(NamedTuple):
+    """Atmosphere above 86 km and aero tables, as contiguous float64 arrays."""
+    atm_h: np.ndarray
+    atm_t: np.ndarray
+    atm_logp: np.ndarray
+    atm_logrho: np.ndarray
+    aero_alpha: np.ndarray
+    aero_mach: np.ndarray
+    aero_cl: np.ndarray
+    aero_cd: np.ndarray
+
+
+def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
+    v, mi, c, ap, w = problem.vehicle, problem.mission, problem.constraints, problem.alpha_program, problem.weights
+    s1, s2 = v.stages
+    P = np.zeros(N_PARAMS)
+    P[P_R0] = mi.R0
+    P[P_MU] = mi.mu
+    P[P_G0] = mi.g0
+    P[P_S] = v.reference_area
+    P[P_T1] = mi.t0 + v.t1
+    P[P_T2] = mi.t0 + v.t2
+    P[P_TVAC1], P[P_TVAC2] = s1.vacuum_thrust, s2.vacuum_thrust
+    P[P_AE1], P[P_AE2] = s1.nozzle_exit_area, s2.nozzle_exit_area
+    P[P_MDOT1], P[P_MDOT2] = s1.mass_flow, s2.mass_flow
+    P[P_DROP1] = s1.inert_mass
+    P[P_QAMAX] = c.q_alpha_max
+    P[P_AMAX] = c.alpha_max
+    P[P_AP_T0] = mi.t0 + ap.vertical_time
+    P[P_AP_A1] = ap.alpha_max
+    P[P_AP_TAU] = ap.time_constant
+    P[P_AP_A2] = ap.stage2_amplitude
+    P[P_VF] = mi.v_f
+    P[P_GF] = mi.gamma_f
+    P[P_RF] = mi.R0 + problem.target_altitude
+    P[P_WT], P[P_WV], P[P_WG] = w.W_t, w.W_V, w.W_gamma
+    P[P_TRIM] = 1.0 if problem.options.enforce_trim else 0.0
+    P[P_DTMAX] = problem.dynamic.dt_max
+    P[P_AERO_SCALE] = 1.0
+    P[P_THRUST_SCALE] = 1.0
+    P[P_M_BURNOUT2] = v.upper_mass + s2.inert_mass
+    a, at = problem.atmosphere, problem.aero
+    f = lambda x: np.ascontiguousarray(x, dtype=np.float64)
+    tables = Tables(f(a.altitude), f(a.temperature), f(np.log(a.pressure)), f(np.log(a.density)),
+                    f(at.alpha), f(at.mach), f(at.cl), f(at.cd))
+    return P, tables

@@ -1,0 +1,265 @@
+"""Atmosphere, aerodynamics, thrust, staging, the alpha program and eqs 1-5, callable from Numba.
+
+Scalar `@njit` functions take the packed parameter vector P and the table arrays (see params.py).
+The `*_v` functions are vectorised versions for analysis.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .constants import GAMMA_AIR, G0_M_S2, NUMBA_OPTS, P_SEA_LEVEL_PA, R_AIR_J_KG_K, R_EARTH_GEOPOT_M, T_SEA_LEVEL_K
+from .params import (P_AE1, P_AE2, P_AERO_SCALE, P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_MDOT1, P_MDOT2, P_MU,
+                     P_R0, P_S, P_T1, P_T2, P_THRUST_SCALE, P_TVAC1, P_TVAC2, Tables, pack)
+
+# U.S. 1976, geopotential layer bases (m) and lapse rates (K/m) up to 84.852 km (= 86 km geometric).
+_HB = np.array([0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0, 84852.0])
+_LB = np.array([-6.5e-3, 0.0, 1.0e-3, 2.8e-3, 0.0, -2.8e-3, -2.0e-3, 0.0])
+_G0_M0_OVER_R = G0_M_S2 / R_AIR_J_KG_K     # K/m; g0 M0 / R* of the 1976 standard
+
+
+def _layer_bases():
+    tb = np.empty(8)
+    pb = np.empty(8)
+    tb[0], pb[0] = T_SEA_LEVEL_K, P_SEA_LEVEL_PA
+    for k in range(7):
+        dh = _HB[k + 1] - _HB[k]
+        tb[k + 1] = tb[k] + _LB[k] * dh
+        if _LB[k] == 0.0:
+            pb[k + 1] = pb[k] * math.exp(-_G0_M0_OVER_R * dh / tb[k])
+        else:
+            pb[k + 1] = pb[k] * (tb[k + 1] / tb[k]) ** (-_G0_M0_OVER_R / _LB[k])
+    return tb, pb
+
+
+_TB, _PB = _layer_bases()
+H_LOWER_TOP_M = 86000.0   # m geometric, where the table takes over
+
+
+@njit(**NUMBA_OPTS)
+def atmosphere(h, atm_h, atm_t, atm_logp, atm_logrho):
+    """(rho kg/m^3, p Pa, a m/s, T K) at geometric altitude h (m)."""
+    if h < H_LOWER_TOP_M:
+        hg = R_EARTH_GEOPOT_M * h / (R_EARTH_GEOPOT_M + h)
+        k = 0
+        while k < 6 and hg >= _HB[k + 1]:
+            k += 1
+        tb = _TB[k]
+        lb = _LB[k]
+        dh = hg - _HB[k]
+        if lb == 0.0:
+            temp = tb
+            p = _PB[k] * math.exp(-_G0_M0_OVER_R * dh / tb)
+        else:
+            temp = tb + lb * dh
+            p = _PB[k] * (temp / tb) ** (-_G0_M0_OVER_R / lb)
+        rho = p / (R_AIR_J_KG_K * temp)
+        a = math.sqrt(GAMMA_AIR * R_AIR_J_KG_K * temp)
+        return rho, p, a, temp
+    n = atm_h.shape[0]
+    k = 0
+    if h >= atm_h[n - 1]:
+        k = n - 2
+    else:
+        k = np.searchsorted(atm_h, h, side="right") - 1
+        if k < 0:
+            k = 0
+    w = (h - atm_h[k]) / (atm_h[k + 1] - atm_h[k])
+    p = math.exp(atm_logp[k] + w * (atm_logp[k + 1] - atm_logp[k]))
+    rho = math.exp(atm_logrho[k] + w * (atm_logrho[k + 1] - atm_logrho[k]))
+    if w > 1.0:
+        w = 1.0
+    temp = atm_t[k] + w * (atm_t[k + 1] - atm_t[k])
+    # MODEL.md: above 86 km the speed of sound keeps its 86 km value.
+    a = math.sqrt(GAMMA_AIR * R_AIR_J_KG_K * atm_t[0])
+    return rho, p, a, temp
+
+
+@njit(**NUMBA_OPTS)
+def _bracket(x, grid):
+    """Index k and weight w with grid[k] <= x <= grid[k+1], clamped to the grid."""
+    n = grid.shape[0]
+    if x <= grid[0]:
+        return 0, 0.0
+    if x >= grid[n - 1]:
+        return n - 2, 1.0
+    k = np.searchsorted(grid, x, side="right") - 1
+    return k, (x - grid[k]) / (grid[k + 1] - grid[k])
+
+
+@njit(**NUMBA_OPTS)
+def aero_coeffs(alpha, mach, aero_alpha, aero_mach, aero_cl, aero_cd):
+    """(C_L, C_D) at (alpha rad, Mach), bilinear, clamped to the table."""
+    ka, wa = _bracket(alpha, aero_alpha)
+    km, wm = _bracket(mach, aero_mach)
+    c00, c01 = aero_cl[ka, km], aero_cl[ka, km + 1]
+    c10, c11 = aero_cl[ka + 1, km], aero_cl[ka + 1, km + 1]
+    cl = (1 - wa) * ((1 - wm) * c00 + wm * c01) + wa * ((1 - wm) * c10 + wm * c11)
+    d00, d01 = aero_cd[ka, km], aero_cd[ka, km + 1]
+    d10, d11 = aero_cd[ka + 1, km], aero_cd[ka + 1, km + 1]
+    cd = (1 - wa) * ((1 - wm) * d00 + wm * d01) + wa * ((1 - wm) * d10 + wm * d11)
+    return cl, cd
+
+
+@njit(**NUMBA_OPTS)
+def invert_cl(cl, mach, aero_alpha, aero_mach, aero_cl):
+    """alpha (rad) with C_L(alpha, Mach) = cl, clamped to the table; second value: True if clamped."""
+    km, wm = _bracket(mach, aero_mach)
+    na = aero_alpha.shape[0]
+    lo_v = (1 - wm) * aero_cl[0, km] + wm * aero_cl[0, km + 1]
+    hi_v = (1 - wm) * aero_cl[na - 1, km] + wm * aero_cl[na - 1, km + 1]
+    if cl <= lo_v:
+        return aero_alpha[0], cl < lo_v
+    if cl >= hi_v:
+        return aero_alpha[na - 1], cl > hi_v
+    lo, hi = 0, na - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        v = (1 - wm) * aero_cl[mid, km] + wm * aero_cl[mid, km + 1]
+        if v <= cl:
+            lo = mid
+        else:
+            hi = mid
+    v0 = (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1]
+    v1 = (1 - wm) * aero_cl[hi, km] + wm * aero_cl[hi, km + 1]
+    w = (cl - v0) / (v1 - v0)
+    return aero_alpha[lo] + w * (aero_alpha[hi] - aero_alpha[lo]), False
+
+
+@njit(**NUMBA_OPTS)
+def stage_at(t, P):
+    """1 while stage 1 burns (t <= t1), 2 while stage 2 burns (t1 < t <= t2), 0 after burnout."""
+    if t <= P[P_T1]:
+        return 1
+    if t <= P[P_T2]:
+        return 2
+    return 0
+
+
+@njit(**NUMBA_OPTS)
+def thrust_mdot(stage, p_amb, P):
+    """(thrust N, mass flow kg/s) of a stage at ambient pressure p_amb (eq 7)."""
+    if stage == 1:
+        t = P[P_TVAC1] - P[P_AE1] * p_amb
+        md = P[P_MDOT1]
+    elif stage == 2:
+        t = P[P_TVAC2] - P[P_AE2] * p_amb
+        md = P[P_MDOT2]
+    else:
+        return 0.0, 0.0
+    if t < 0.0:
+        t = 0.0
+    s = P[P_THRUST_SCALE]
+    return t * s, md * s
+
+
+@njit(**NUMBA_OPTS)
+def alpha_program(t, P):
+    """Eq 9 (rad). A1 on stage 1, the separate signed A2 from t1 on."""
+    t0, t1 = P[P_AP_T0], P[P_T1]
+    a = 1.0 / P[P_AP_TAU]
+    if t <= t0:
+        return 0.0
+    if t <= t1:
+        e = math.exp(-a * (t - t0))
+        return 4.0 * P[P_AP_A1] * e * (e - 1.0)
+    e = math.exp(-a * (t - t1))
+    return 4.0 * P[P_AP_A2] * e * (e - 1.0)
+
+
+@njit(**NUMBA_OPTS)
+def eom(t, V, gamma, m, r, alpha, stage, P, atm_h, atm_t, atm_logp, atm_logrho,
+        aero_alpha, aero_mach, aero_cl, aero_cd):
+    """Eqs 1-5: (dV, dgamma, dm, dr, dbeta) per second, with alpha held and the stage given."""
+    h = r - P[P_R0]
+    rho, p, a_snd, _ = atmosphere(h, atm_h, atm_t, atm_logp, atm_logrho)
+    q = 0.5 * rho * V * V
+    cl, cd = aero_coeffs(alpha, V / a_snd, aero_alpha, aero_mach, aero_cl, aero_cd)
+    qs = q * P[P_S] * P[P_AERO_SCALE]
+    L = qs * cl
+    D = qs * cd
+    T, md = thrust_mdot(stage, p, P)
+    g = P[P_MU] / (r * r)
+    sg, cg = math.sin(gamma), math.cos(gamma)
+    dV = (T * math.cos(alpha) - D) / m - g * sg
+    dg = (T * math.sin(alpha) + L) / (m * V) - (g / V - V / r) * cg
+    return dV, dg, -md, V * sg, V * cg / r
+
+
+# ---------------------------------------------------------------------------------------------
+# Vectorised versions for analysis
+
+@njit(**NUMBA_OPTS)
+def _atmosphere_loop(h, out, atm_h, atm_t, atm_logp, atm_logrho):
+    for i in range(h.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = atmosphere(h[i], atm_h, atm_t, atm_logp, atm_logrho)
+
+
+def atmosphere_v(h, tables: Tables):
+    """(rho, p, a, T) arrays at geometric altitudes h (m)."""
+    h = np.atleast_1d(np.asarray(h, dtype=np.float64)).ravel()
+    out = np.empty((h.size, 4))
+    _atmosphere_loop(h, out, tables.atm_h, tables.atm_t, tables.atm_logp, tables.atm_logrho)
+    return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
+
+
+@njit(**NUMBA_OPTS)
+def _aero_loop(alpha, mach, out, aa, am, acl, acd):
+    for i in range(alpha.shape[0]):
+        out[i, 0], out[i, 1] = aero_coeffs(alpha[i], mach[i], aa, am, acl, acd)
+
+
+def aero_v(alpha, mach, tables: Tables):
+    """(C_L, C_D) arrays."""
+    alpha, mach = np.broadcast_arrays(np.asarray(alpha, np.float64).ravel(), np.asarray(mach, np.float64).ravel())
+    out = np.empty((alpha.size, 2))
+    _aero_loop(np.ascontiguousarray(alpha), np.ascontiguousarray(mach), out, tables.aero_alpha, tables.aero_mach,
+               tables.aero_cl, tables.aero_cd)
+    return out[:, 0], out[:, 1]
+
+
+@njit(**NUMBA_OPTS)
+def _invert_loop(cl, mach, out, clamped, aa, am, acl):
+    for i in range(cl.shape[0]):
+        out[i], clamped[i] = invert_cl(cl[i], mach[i], aa, am, acl)
+
+
+def invert_cl_v(cl, mach, tables: Tables):
+    """(alpha rad, clamped bool) arrays with C_L(alpha, Mach) = cl."""
+    cl, mach = np.broadcast_arrays(np.asarray(cl, np.float64).ravel(), np.asarray(mach, np.float64).ravel())
+    out = np.empty(cl.size)
+    clamped = np.empty(cl.size, np.bool_)
+    _invert_loop(np.ascontiguousarray(cl), np.ascontiguousarray(mach), out, clamped, tables.aero_alpha,
+                 tables.aero_mach, tables.aero_cl)
+    return out, clamped
+
+
+def alpha_program_v(t, P):
+    """Eq 9 at times t (s), rad."""
+    t = np.atleast_1d(np.asarray(t, np.float64))
+    return np.array([alpha_program(x, P) for x in t.ravel()]).reshape(t.shape)
+
+
+def stage_v(t, P):
+    t = np.atleast_1d(np.asarray(t, np.float64))
+    return np.array([stage_at(x, P) for x in t.ravel()], dtype=np.int64).reshape(t.shape)
+
+
+def flight_quantities(problem, t, h, V, gamma, m, alpha):
+    """q, Mach, T, D, L, q*alpha and stage at each point (arrays), with alpha as the aero and thrust angle."""
+    P, tab = pack(problem)
+    rho, p, a, _ = atmosphere_v(h, tab)
+    V = np.asarray(V, float)
+    alpha = np.asarray(alpha, float)
+    q = 0.5 * rho * V ** 2
+    mach = V / a
+    cl, cd = aero_v(alpha, mach, tab)
+    st = stage_v(t, P)
+    thrust = np.zeros_like(q)
+    for s, tv, ae in ((1, P[P_TVAC1], P[P_AE1]), (2, P[P_TVAC2], P[P_AE2])):
+        sel = st == s
+        thrust[sel] = np.maximum(tv - ae * p[sel], 0.0)
+    S = P[P_S]
+    return dict(q=q, mach=mach, thrust=thrust, drag=q * S * cd, lift=q * S * cl, q_alpha=q * alpha, stage=st)

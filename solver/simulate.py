@@ -1,0 +1,182 @@
+"""Continuous re-simulation of eqs 1-5 with scipy's solve_ivp, the same vehicle, atmosphere, aero and staging.
+
+The integration is split at every control switch and at stage events (t1: stage-1 inert mass dropped,
+t2: burnout), so the integrator never steps across a discontinuity.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .params import P_AMAX, P_DROP1, P_QAMAX, P_R0, P_T1, P_T2, Tables, pack
+from .physics import alpha_program, atmosphere, eom, stage_at
+from .problem import Problem
+
+RTOL = 1e-10
+ATOL = np.array([1e-7, 1e-11, 1e-7, 1e-5, 1e-13])   # V m/s, gamma rad, m kg, r m, beta rad
+IMPACT_ALTITUDE_M = -1.0    # below this the vehicle has hit the ground
+
+
+def saturate(alpha: float, r: float, V: float, P: np.ndarray, tab: Tables) -> float:
+    """Clip alpha to |alpha| <= alpha_max and |q alpha| <= (q alpha)_max."""
+    rho = atmosphere(r - P[P_R0], tab.atm_h, tab.atm_t, tab.atm_logp, tab.atm_logrho)[0]
+    q = 0.5 * rho * V * V
+    lim = P[P_AMAX]
+    if q > 0:
+        lim = min(lim, P[P_QAMAX] / q)
+    return max(-lim, min(lim, alpha))
+
+
+class PiecewiseAlpha:
+    """alpha[k] held on [t[k], t[k+1]); optionally saturated at the q*alpha boundary (dynamic mode)."""
+
+    def __init__(self, t_knots, alpha, saturated: bool = False):
+        self.t = np.asarray(t_knots, float)
+        self.a = np.asarray(alpha, float)
+        self.saturated = saturated
+        self.breaks = self.t[1:-1] if self.t.size > 2 else np.empty(0)
+
+    def __call__(self, t, y, P, tab):
+        k = int(np.searchsorted(self.t, t, side="right") - 1)
+        a = self.a[min(max(k, 0), self.a.size - 1)]
+        return saturate(a, y[3], y[0], P, tab) if self.saturated else a
+
+
+class ProgramAlpha:
+    """The eq 9 alpha program, optionally saturated."""
+
+    def __init__(self, P, saturated: bool = False):
+        self.saturated = saturated
+        self.breaks = np.array([P[P_T1]])
+
+    def __call__(self, t, y, P, tab):
+        a = alpha_program(t, P)
+        return saturate(a, y[3], y[0], P, tab) if self.saturated else a
+
+
+@dataclass
+class Flight:
+    """A continuous flight: arrays over time; y columns are V, gamma, m, r, beta."""
+    t: np.ndarray
+    y: np.ndarray
+    alpha: np.ndarray
+    status: str              # "ok", "target_altitude", "impact", "stalled", "failed"
+    R0: float
+
+    @property
+    def h(self):
+        return self.y[:, 3] - self.R0
+
+
+def _rhs_factory(control, P, tab, stage):
+    def rhs(t, y):
+        a = control(t, y, P, tab)
+        return eom(t, y[0], y[1], y[2], y[3], a, stage, P, *tab)
+    return rhs
+
+
+def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=None,
+        stop_altitude: float | None = None, P=None, tab=None, max_step: float = np.inf) -> Flight:
+    """Integrate from (t_start, y0) to t_end; stop early at impact, at V <= 0 or at stop_altitude (m)."""
+    if P is None:
+        P, tab = pack(problem)
+    R0 = P[P_R0]
+    breaks = [b for b in np.concatenate([control.breaks, [P[P_T1], P[P_T2]]]) if t_start < b < t_end]
+    edges = np.unique(np.concatenate([[t_start], breaks, [t_end]]))
+    t_eval = None if t_eval is None else np.asarray(t_eval, float)
+    ts, ys = [np.array([t_start])], [np.asarray(y0, float)[None, :]]
+    y = np.asarray(y0, float).copy()
+    status = "ok"
+
+    def ev_impact(t, y):
+        return y[3] - R0 - IMPACT_ALTITUDE_M
+    ev_impact.terminal, ev_impact.direction = True, -1
+
+    def ev_stall(t, y):
+        return y[0] - 1.0
+    ev_stall.terminal, ev_stall.direction = True, -1
+
+    def ev_target(t, y):
+        return y[3] - R0 - stop_altitude
+    ev_target.terminal, ev_target.direction = True, 1
+    events = [ev_impact, ev_stall] + ([ev_target] if stop_altitude is not None else [])
+
+    for a, b in zip(edges[:-1], edges[1:]):
+        if abs(a - P[P_T1]) < 1e-12 and a > t_start - 1e-12:
+            y[2] -= P[P_DROP1]
+        stage = stage_at(0.5 * (a + b), P)
+        te = None if t_eval is None else t_eval[(t_eval > a) & (t_eval <= b)]
+        sol = solve_ivp(_rhs_factory(control, P, tab, stage), (a, b), y, method="DOP853", rtol=RTOL, atol=ATOL,
+                        t_eval=te if te is None or te.size else None, events=events, max_step=max_step,
+                        dense_output=False)
+        if te is None:
+            ts.append(sol.t[1:])
+            ys.append(sol.y[:, 1:].T)
+        else:
+            ts.append(sol.t)
+            ys.append(sol.y.T)
+        y = sol.y[:, -1].copy()
+        if sol.status == 1:
+            for k, name in enumerate(("impact", "stalled", "target_altitude")):
+                if k < len(sol.t_events) and sol.t_events[k].size:
+                    status = name
+                    if te is not None:
+                        ts.append(sol.t_events[k][:1])
+                        ys.append(sol.y_events[k][:1])
+                    break
+            break
+        if not sol.success:
+            status = "failed"
+            break
+    t = np.concatenate(ts)
+    Y = np.concatenate(ys)
+    order = np.argsort(t, kind="stable")
+    t, Y = t[order], Y[order]
+    alpha = np.array([control(tt, yy, P, tab) for tt, yy in zip(t, Y)])
+    return Flight(t=t, y=Y, alpha=alpha, status=status, R0=R0)
+
+
+def resimulate(problem: Problem, traj: dict, saturated: bool) -> dict:
+    """Re-fly a network trajectory with its alpha history held over each arc; report the divergence.
+
+    traj holds arrays t, h, V, gamma, m, alpha (alpha[k] is the control on the arc from point k to k+1).
+    """
+    P, tab = pack(problem)
+    t = np.asarray(traj["t"], float)
+    out = dict(status="not run", final_dh_m=math.nan, final_dV_m_s=math.nan, final_dgamma_deg=math.nan,
+               final_dm_kg=math.nan, final_dV_rel=math.nan, max_dh_m=math.nan, max_dV_m_s=math.nan,
+               max_dgamma_deg=math.nan, t_end_s=math.nan)
+    if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        out["status"] = "no trajectory to re-simulate"
+        return out
+    t_end = float(t[-1])
+    if t_end - t[0] > 1e5:
+        out["status"] = f"network flight time {t_end:.3g} s is not physical; re-simulated to 1e5 s"
+        t_end = float(t[0] + 1e5)
+    y0 = np.array([traj["V"][0], traj["gamma"][0], traj["m"][0], problem.mission.R0 + traj["h"][0], traj["beta"][0]])
+    ctl = PiecewiseAlpha(t, traj["alpha"], saturated=saturated)
+    fl = fly(problem, ctl, float(t[0]), y0, t_end, t_eval=t[(t > t[0]) & (t <= t_end)], P=P, tab=tab)
+    R0 = problem.mission.R0
+    # Compare at the network's own waypoint times that the flight reached.
+    idx = np.searchsorted(fl.t, t)
+    ok = idx < fl.t.size
+    ok[ok] &= fl.t[idx[ok]] == t[ok]
+    n = int(ok.sum())
+    if n < 2:
+        out["status"] = f"re-simulation ended early ({fl.status}) before the second waypoint"
+        return out
+    net = np.column_stack([traj["V"], traj["gamma"], traj["m"], np.asarray(traj["h"]) + R0])[ok]
+    sim = fl.y[idx[ok], :4]
+    d = sim - net
+    out.update(status=fl.status if out["status"] == "not run" else out["status"] + f"; {fl.status}",
+               final_dh_m=float(d[-1, 3]), final_dV_m_s=float(d[-1, 0]), final_dgamma_deg=float(np.degrees(d[-1, 1])),
+               final_dm_kg=float(d[-1, 2]), final_dV_rel=float(d[-1, 0] / max(abs(net[-1, 0]), 1e-9)),
+               max_dh_m=float(np.max(np.abs(d[:, 3]))), max_dV_m_s=float(np.max(np.abs(d[:, 0]))),
+               max_dgamma_deg=float(np.degrees(np.max(np.abs(d[:, 1])))), t_end_s=float(fl.t[-1]),
+               points_compared=int(n))
+    out["flight"] = dict(t=fl.t, h=fl.y[:, 3] - R0, V=fl.y[:, 0], gamma=fl.y[:, 1], m=fl.y[:, 2], beta=fl.y[:, 4],
+                         alpha=fl.alpha)
+    return out

@@ -1,0 +1,166 @@
+"""The Solution every consumer reads, and its files: JSON (summary, trajectory), NPZ (full fields), CSV."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .problem import Problem
+
+TRAJECTORY_COLUMNS = ("t", "h", "beta", "downrange", "V", "gamma", "m", "alpha", "alpha_trim", "theta", "q",
+                      "q_alpha", "mach", "thrust", "drag", "lift", "stage")
+UNITS = dict(t="s", h="m", beta="rad", downrange="m", V="m/s", gamma="rad", m="kg", alpha="rad", alpha_trim="rad",
+             theta="rad", q="Pa", q_alpha="Pa rad", mach="-", thrust="N", drag="N", lift="N", stage="-")
+STATUSES = ("optimal", "tolerance_not_met", "infeasible", "cancelled")
+
+
+def atomic_write(path: str | Path, data: bytes | str) -> Path:
+    """Write a file via a temp file in the same folder, then rename it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return x if math.isfinite(x) else None
+    return x
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """A solve's result. Arrays are per waypoint (trajectory) or per layer and label (fields)."""
+    problem: Problem
+    status: str
+    message: str
+    trajectory: dict                         #: TRAJECTORY_COLUMNS -> arrays, SI units (see UNITS)
+    summary: dict                            #: scalars: see `summary_rows`
+    resim: dict = field(default_factory=dict)  #: divergence summary; resim["flight"] holds the continuous flight
+    labels: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))     #: p[j, i]; inf where unreached
+    parent: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  #: (r m, beta rad) per label
+    path: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))     #: label index per layer
+
+    @property
+    def reached(self) -> np.ndarray:
+        return np.isfinite(self.labels)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "optimal"
+
+    # -------------------------------------------------------------- files
+    def to_json_dict(self) -> dict:
+        res = {k: v for k, v in self.resim.items() if k != "flight"}
+        return _jsonable(dict(status=self.status, message=self.message, summary=self.summary, resim=res,
+                              trajectory={k: self.trajectory[k] for k in TRAJECTORY_COLUMNS if k in self.trajectory},
+                              units=UNITS, path=self.path, problem=self.problem.to_dict()))
+
+    def to_json(self, path: str | Path) -> Path:
+        return atomic_write(path, json.dumps(self.to_json_dict(), indent=1))
+
+    def to_csv(self, path: str | Path) -> Path:
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        cols = [c for c in TRAJECTORY_COLUMNS if c in self.trajectory]
+        w.writerow([f"{c} [{UNITS[c]}]" for c in cols])
+        for row in zip(*(np.asarray(self.trajectory[c]) for c in cols)):
+            w.writerow([repr(float(x)) for x in row])
+        return atomic_write(path, buf.getvalue())
+
+    def to_npz(self, path: str | Path) -> Path:
+        arrays = {f"traj_{k}": np.asarray(v) for k, v in self.trajectory.items()}
+        for k, v in self.resim.get("flight", {}).items():
+            arrays[f"resim_{k}"] = np.asarray(v)
+        meta = {k: v for k, v in self.to_json_dict().items() if k != "trajectory"}
+        buf = io.BytesIO()
+        np.savez_compressed(buf, labels=self.labels, parent=self.parent, positions=self.positions, path=self.path,
+                            meta=np.array(json.dumps(meta)), **arrays)
+        return atomic_write(Path(path), buf.getvalue())
+
+    def save(self, folder: str | Path, stem: str = "solution") -> dict:
+        """Write JSON, NPZ and CSV into folder; return their paths."""
+        folder = Path(folder)
+        return dict(json=self.to_json(folder / f"{stem}.json"), npz=self.to_npz(folder / f"{stem}.npz"),
+                    csv=self.to_csv(folder / f"{stem}.csv"))
+
+    @staticmethod
+    def _from_meta(meta: dict, trajectory: dict, **arrays) -> "Solution":
+        prob = Problem.from_dict(meta["problem"])
+        fix = lambda d: {k: (math.nan if v is None else v) for k, v in d.items()}
+        return Solution(problem=prob, status=meta["status"], message=meta["message"], trajectory=trajectory,
+                        summary=fix(meta["summary"]), resim=fix(meta.get("resim", {})), **arrays)
+
+    @staticmethod
+    def from_json(path: str | Path) -> "Solution":
+        d = json.loads(Path(path).read_text())
+        traj = {k: np.array([math.nan if x is None else x for x in v], float) for k, v in d["trajectory"].items()}
+        return Solution._from_meta(d, traj, path=np.asarray(d.get("path", []), np.int64))
+
+    @staticmethod
+    def from_npz(path: str | Path) -> "Solution":
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            traj = {k[5:]: z[k] for k in z.files if k.startswith("traj_")}
+            flight = {k[6:]: z[k] for k in z.files if k.startswith("resim_")}
+            sol = Solution._from_meta(meta, traj, labels=z["labels"], parent=z["parent"], positions=z["positions"],
+                                      path=z["path"])
+        if flight:
+            sol.resim["flight"] = flight
+        return sol
+
+
+def summary_rows(sol: Solution) -> list[tuple[str, str]]:
+    """(label, value with units) rows for tables in the CLI and the GUI."""
+    s, r = sol.summary, sol.resim
+
+    def f(v, fmt):
+        return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+    return [
+        ("status", sol.status),
+        ("mode", str(s.get("mode", ""))),
+        ("flight time", f(s.get("flight_time_s"), ".2f") + " s"),
+        ("final altitude", f(s.get("final_altitude_m", math.nan) / 1e3, ".3f") + " km"),
+        ("final mass", f(s.get("final_mass_kg"), ".1f") + " kg"),
+        ("stage-2 propellant left", f(s.get("stage2_propellant_left_kg"), ".1f") + " kg"),
+        ("V error (V - V_f)", f(s.get("dV_m_s"), ".1f") + " m/s (" + f(100 * s.get("dV_rel", math.nan), ".3f") + " %)"),
+        ("gamma error", f(s.get("dgamma_deg"), ".3f") + " deg"),
+        ("max q", f(s.get("max_q_pa", math.nan) / 1e3, ".2f") + " kPa"),
+        ("max |q alpha|", f(s.get("max_q_alpha", math.nan), ".0f") + " Pa rad (limit "
+         + f(sol.problem.constraints.q_alpha_max, ".0f") + ")"),
+        ("re-sim final dV", f(r.get("final_dV_m_s"), ".2f") + " m/s (" + f(100 * r.get("final_dV_rel", math.nan), ".3f")
+         + " %)"),
+        ("re-sim final dh / dgamma", f(r.get("final_dh_m", math.nan) / 1e3, ".3f") + " km / "
+         + f(r.get("final_dgamma_deg"), ".3f") + " deg"),
+        ("re-sim max dh / dV", f(r.get("max_dh_m", math.nan) / 1e3, ".3f") + " km / " + f(r.get("max_dV_m_s"), ".1f")
+         + " m/s"),
+        ("solve time", f(s.get("solve_time_s"), ".3f") + " s"),
+        ("arcs evaluated", f(s.get("arcs_evaluated"), ",d")),
+        ("arcs per second", f(s.get("arcs_per_s", math.nan) / 1e6, ".1f") + " M/s"),
+        ("labels reached", f(s.get("labels_reached"), ",d")),
+    ]

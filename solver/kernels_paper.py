@@ -13,6 +13,8 @@ from .params import (P_AMAX, P_DROP1, P_GF, P_MU, P_QAMAX, P_S, P_T1, P_T2, P_TR
 from .physics import _bracket, alpha_program, thrust_mdot
 
 PAR_OPTS = dict(NUMBA_OPTS, parallel=True)
+COST_ABSOLUTE, COST_SIGNED, COST_CHORD = 0, 1, 2
+COST_KINDS = {"absolute": COST_ABSOLUTE, "signed": COST_SIGNED, "chord": COST_CHORD}
 TINY = 1e-300
 
 
@@ -92,11 +94,14 @@ def paper_arc(V, gin, m, t, rk, ri, cosd, sind, alpha, q, km, wm, p_amb, P, aero
 @njit(**PAR_OPTS)
 def paper_layer(K, r_prev, r_cur, beta, cosb, sinb, rho, p_amb, a_snd,
                 p_prev, st_prev, p_out, par_out, st_out, cnt,
-                P, aero_alpha, aero_mach, aero_cl, aero_cd, signed_cost):
+                P, aero_alpha, aero_mach, aero_cl, aero_cd, cost_kind):
     """Fill layer j's labels p_out, parents par_out and states st_out from layer j-1 (eqs 14-16, 26-27).
 
+    cost_kind: COST_ABSOLUTE or COST_SIGNED (eq 26), or COST_CHORD: a state-independent diagnostic, the
+    chord length in metres with every constraint off (the sweep is then a plain DAG shortest path).
     cnt[i, :] receives per-node arc counters. Unreached nodes keep p = inf and parent = -1.
     """
+    chord = cost_kind == COST_CHORD
     m = p_prev.shape[0]
     src_alpha = np.empty(m)
     src_q = np.empty(m)
@@ -139,6 +144,12 @@ def paper_layer(K, r_prev, r_cur, beta, cosb, sinb, rho, p_amb, a_snd,
             if not math.isfinite(p_prev[k]):
                 continue
             c_eval += 1
+            if chord:
+                cosd = cbi * cosb[k] + sbi * sinb[k]
+                c_feas += 1
+                b_ok[kk] = True
+                b_dt[kk] = math.sqrt(max(r_cur * r_cur + r_prev * r_prev - 2.0 * r_cur * r_prev * cosd, 0.0))
+                continue
             if not src_ok[k]:
                 c_qa += 1
                 continue
@@ -156,7 +167,7 @@ def paper_layer(K, r_prev, r_cur, beta, cosb, sinb, rho, p_amb, a_snd,
             c_feas += 1
             b_ok[kk] = True
             b_dt[kk] = dt
-            if signed_cost:
+            if cost_kind == COST_SIGNED:
                 b_dv[kk] = VF - Vn
                 b_dg[kk] = GF - gam
             else:
@@ -182,7 +193,10 @@ def paper_layer(K, r_prev, r_cur, beta, cosb, sinb, rho, p_amb, a_snd,
         bk = -1
         for kk in range(nk):
             if b_ok[kk]:
-                lab = p_prev[k_lo + kk] + (WT * b_dt[kk] * it + WV * b_dv[kk] * iv + WG * b_dg[kk] * ig)
+                if chord:
+                    lab = p_prev[k_lo + kk] + b_dt[kk]
+                else:
+                    lab = p_prev[k_lo + kk] + (WT * b_dt[kk] * it + WV * b_dv[kk] * iv + WG * b_dg[kk] * ig)
                 if lab < best:
                     best = lab
                     bk = k_lo + kk

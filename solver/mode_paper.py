@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .grid import layer_radii, range_angles
-from .kernels_paper import paper_layer
+from .kernels_paper import COST_KINDS, paper_layer
 from .layout import NC, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_R, S_T, S_V
 from .params import pack
 from .physics import atmosphere
@@ -27,7 +27,7 @@ class PaperModel:
         self.sinb = np.sin(self.beta)
         self.n_layers = problem.grid.n
         self.width = problem.grid.m
-        self.signed = problem.options.paper_cost == "signed"
+        self.cost_kind = COST_KINDS[problem.options.paper_cost]
 
     def first_layer(self) -> Layer:
         mi = self.problem.mission
@@ -53,7 +53,7 @@ class PaperModel:
         cnt = np.zeros((self.width, NC), np.int64)
         paper_layer(self.problem.grid.K, self.radii[j - 1], self.radii[j], self.beta, self.cosb, self.sinb,
                     rho, p_amb, a_snd, prev.p, prev.state, out.p, out.parent, out.state, cnt,
-                    self.P, t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd, self.signed)
+                    self.P, t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd, self.cost_kind)
         counters += cnt.sum(axis=0)
         return out
 

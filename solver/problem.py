@@ -316,11 +316,11 @@ class Options:
     speed_tolerance: float | None = None  #: fraction of V_f; None: no terminal filter on V
     gamma_tolerance: float | None = None  #: rad; None: no terminal filter on gamma
     resimulate: bool = True             #: re-simulate the result with solve_ivp
-    paper_cost: str = "absolute"        #: eq 26 terms as |V_f - V|, |gamma_f - gamma| ("absolute") or as printed
+    paper_cost: str = "absolute"        #: eq 26 as |V_f - V|, |gamma_f - gamma|; "signed" as printed; "chord": test cost
 
     def __post_init__(self):
         _choice("options.mode", self.mode, MODES)
-        _choice("options.paper_cost", self.paper_cost, ("absolute", "signed"))
+        _choice("options.paper_cost", self.paper_cost, ("absolute", "signed", "chord"))
         if not isinstance(self.enforce_trim, bool):
             raise ProblemError("options.enforce_trim", "true or false", self.enforce_trim)
         if not isinstance(self.resimulate, bool):

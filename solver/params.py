@@ -38,7 +38,13 @@ P_DTMAX = 26      # s, dynamic-mode RK4 step
 P_AERO_SCALE = 27  # 1.0 normally; 0.0 switches aerodynamic forces off (vacuum tests)
 P_THRUST_SCALE = 28  # 1.0 normally; 0.0 switches thrust off (coast tests)
 P_M_BURNOUT2 = 29  # kg, mass at stage-2 burnout (upper mass + stage-2 inert)
-N_PARAMS = 30
+P_FA_H0 = 30      # m, first altitude of the fast atmosphere table
+P_FA_DH = 31      # m, its spacing
+N_PARAMS = 32
+
+FAST_ATM_H0_M = -1000.0       # m
+FAST_ATM_DH_M = 25.0          # m; log-linear interpolation error ~2e-6 relative (scale height >= 6 km)
+FAST_ATM_TOP_M = 1_000_000.0  # m
 
 
 class Tables(NamedTuple):
@@ -82,8 +88,26 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     P[P_AERO_SCALE] = 1.0
     P[P_THRUST_SCALE] = 1.0
     P[P_M_BURNOUT2] = v.upper_mass + s2.inert_mass
+    P[P_FA_H0] = FAST_ATM_H0_M
+    P[P_FA_DH] = FAST_ATM_DH_M
     a, at = problem.atmosphere, problem.aero
     f = lambda x: np.ascontiguousarray(x, dtype=np.float64)
     tables = Tables(f(a.altitude), f(a.temperature), f(np.log(a.pressure)), f(np.log(a.density)),
                     f(at.alpha), f(at.mach), f(at.cl), f(at.cd))
     return P, tables
+
+
+_FAST_CACHE: dict = {}
+
+
+def fast_atmosphere(tables: Tables) -> np.ndarray:
+    """(N, 3) log rho, log p, a on the uniform grid P[P_FA_H0] + k P[P_FA_DH] (cached per atmosphere)."""
+    key = (tables.atm_h.tobytes(), tables.atm_logp.tobytes(), tables.atm_logrho.tobytes(), tables.atm_t.tobytes())
+    fast = _FAST_CACHE.get(key)
+    if fast is None:
+        from .physics import fast_atmosphere_table
+        fast = fast_atmosphere_table(tables.atm_h, tables.atm_t, tables.atm_logp, tables.atm_logrho,
+                                     FAST_ATM_H0_M, FAST_ATM_DH_M, FAST_ATM_TOP_M)
+        _FAST_CACHE.clear()
+        _FAST_CACHE[key] = fast
+    return fast

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from .constants import GAMMA_AIR, G0_M_S2, NUMBA_OPTS, P_SEA_LEVEL_PA, R_AIR_J_KG_K, R_EARTH_GEOPOT_M, T_SEA_LEVEL_K
-from .params import (P_AE1, P_AE2, P_AERO_SCALE, P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_MDOT1, P_MDOT2, P_MU,
+from .params import (P_AE1, P_AE2, P_AERO_SCALE, P_AMAX, P_FA_DH, P_FA_H0, P_QAMAX, P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_MDOT1, P_MDOT2, P_MU,
                      P_R0, P_S, P_T1, P_T2, P_THRUST_SCALE, P_TVAC1, P_TVAC2, Tables, pack)
 
 # U.S. 1976, geopotential layer bases (m) and lapse rates (K/m) up to 84.852 km (= 86 km geometric).
@@ -170,22 +170,70 @@ def alpha_program(t, P):
 
 
 @njit(**NUMBA_OPTS)
-def eom(t, V, gamma, m, r, alpha, stage, P, atm_h, atm_t, atm_logp, atm_logrho,
-        aero_alpha, aero_mach, aero_cl, aero_cd):
-    """Eqs 1-5: (dV, dgamma, dm, dr, dbeta) per second, with alpha held and the stage given."""
-    h = r - P[P_R0]
-    rho, p, a_snd, _ = atmosphere(h, atm_h, atm_t, atm_logp, atm_logrho)
+def _eom_core(V, gamma, m, r, alpha, stage, rho, p, a_snd, P, aero_alpha, aero_mach, aero_cl, aero_cd):
     q = 0.5 * rho * V * V
     cl, cd = aero_coeffs(alpha, V / a_snd, aero_alpha, aero_mach, aero_cl, aero_cd)
     qs = q * P[P_S] * P[P_AERO_SCALE]
-    L = qs * cl
-    D = qs * cd
     T, md = thrust_mdot(stage, p, P)
     g = P[P_MU] / (r * r)
     sg, cg = math.sin(gamma), math.cos(gamma)
-    dV = (T * math.cos(alpha) - D) / m - g * sg
-    dg = (T * math.sin(alpha) + L) / (m * V) - (g / V - V / r) * cg
+    dV = (T * math.cos(alpha) - qs * cd) / m - g * sg
+    dg = (T * math.sin(alpha) + qs * cl) / (m * V) - (g / V - V / r) * cg
     return dV, dg, -md, V * sg, V * cg / r
+
+
+@njit(**NUMBA_OPTS)
+def eom(t, V, gamma, m, r, alpha, stage, P, atm_h, atm_t, atm_logp, atm_logrho,
+        aero_alpha, aero_mach, aero_cl, aero_cd):
+    """Eqs 1-5: (dV, dgamma, dm, dr, dbeta) per second, with alpha held and the stage given."""
+    rho, p, a_snd, _ = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)
+    return _eom_core(V, gamma, m, r, alpha, stage, rho, p, a_snd, P, aero_alpha, aero_mach, aero_cl, aero_cd)
+
+
+@njit(**NUMBA_OPTS)
+def saturation_limit(q, P):
+    """The largest |alpha| (rad) allowed by |alpha| <= alpha_max and |q alpha| <= (q alpha)_max."""
+    lim = P[P_AMAX]
+    if q * lim > P[P_QAMAX]:
+        lim = P[P_QAMAX] / q
+    return lim
+
+
+def fast_atmosphere_table(atm_h, atm_t, atm_logp, atm_logrho, h0, dh, top):
+    """(N, 3) table of log rho, log p and a on a uniform grid, sampled from `atmosphere`."""
+    h = np.arange(h0, top + dh, dh)
+    out = np.empty((h.size, 4))
+    _atmosphere_loop(h, out, atm_h, atm_t, atm_logp, atm_logrho)
+    return np.ascontiguousarray(np.column_stack([np.log(out[:, 0]), np.log(out[:, 1]), out[:, 2]]))
+
+
+@njit(**NUMBA_OPTS)
+def atmosphere_fast(h, P, fast_atm):
+    """(rho, p, a) by log-linear interpolation in the uniform table (O(1); used inside the arc integrator)."""
+    x = (h - P[P_FA_H0]) / P[P_FA_DH]
+    n = fast_atm.shape[0]
+    if x < 0.0:
+        x = 0.0
+    k = int(x)
+    if k > n - 2:
+        k = n - 2
+    w = x - k
+    lr = fast_atm[k, 0] + w * (fast_atm[k + 1, 0] - fast_atm[k, 0])
+    lp = fast_atm[k, 1] + w * (fast_atm[k + 1, 1] - fast_atm[k, 1])
+    a = fast_atm[k, 2] + w * (fast_atm[k + 1, 2] - fast_atm[k, 2])
+    return math.exp(lr), math.exp(lp), a
+
+
+@njit(**NUMBA_OPTS)
+def eom_saturated(t, V, gamma, m, r, alpha_cmd, stage, P, fast_atm, aero_alpha, aero_mach, aero_cl, aero_cd):
+    """Eqs 1-5 with the commanded alpha clipped at the q*alpha boundary; also returns (alpha used, q)."""
+    rho, p, a_snd = atmosphere_fast(r - P[P_R0], P, fast_atm)
+    q = 0.5 * rho * V * V
+    lim = saturation_limit(q, P)
+    alpha = min(max(alpha_cmd, -lim), lim)
+    dV, dg, dm, dr, db = _eom_core(V, gamma, m, r, alpha, stage, rho, p, a_snd, P, aero_alpha, aero_mach,
+                                   aero_cl, aero_cd)
+    return dV, dg, dm, dr, db, alpha, q
 
 
 # ---------------------------------------------------------------------------------------------

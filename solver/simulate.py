@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .params import P_AMAX, P_DROP1, P_QAMAX, P_R0, P_T1, P_T2, Tables, pack
-from .physics import alpha_program, atmosphere, eom, stage_at
+from .params import P_DROP1, P_R0, P_T1, P_T2, Tables, pack
+from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
 from .problem import Problem
 
 RTOL = 1e-10
@@ -23,10 +23,7 @@ IMPACT_ALTITUDE_M = -1.0    # below this the vehicle has hit the ground
 def saturate(alpha: float, r: float, V: float, P: np.ndarray, tab: Tables) -> float:
     """Clip alpha to |alpha| <= alpha_max and |q alpha| <= (q alpha)_max."""
     rho = atmosphere(r - P[P_R0], tab.atm_h, tab.atm_t, tab.atm_logp, tab.atm_logrho)[0]
-    q = 0.5 * rho * V * V
-    lim = P[P_AMAX]
-    if q > 0:
-        lim = min(lim, P[P_QAMAX] / q)
+    lim = saturation_limit(0.5 * rho * V * V, P)
     return max(-lim, min(lim, alpha))
 
 
@@ -142,7 +139,7 @@ def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=N
 def resimulate(problem: Problem, traj: dict, saturated: bool) -> dict:
     """Re-fly a network trajectory with its alpha history held over each arc; report the divergence.
 
-    traj holds arrays t, h, V, gamma, m, alpha (alpha[k] is the control on the arc from point k to k+1).
+    traj holds arrays t, h, V, gamma, m, beta and alpha_cmd (or alpha): the control held from point k to k+1.
     """
     P, tab = pack(problem)
     t = np.asarray(traj["t"], float)
@@ -157,7 +154,7 @@ def resimulate(problem: Problem, traj: dict, saturated: bool) -> dict:
         out["status"] = f"network flight time {t_end:.3g} s is not physical; re-simulated to 1e5 s"
         t_end = float(t[0] + 1e5)
     y0 = np.array([traj["V"][0], traj["gamma"][0], traj["m"][0], problem.mission.R0 + traj["h"][0], traj["beta"][0]])
-    ctl = PiecewiseAlpha(t, traj["alpha"], saturated=saturated)
+    ctl = PiecewiseAlpha(t, traj.get("alpha_cmd", traj["alpha"]), saturated=saturated)
     fl = fly(problem, ctl, float(t[0]), y0, t_end, t_eval=t[(t > t[0]) & (t <= t_end)], P=P, tab=tab)
     R0 = problem.mission.R0
     # Compare at the network's own waypoint times that the flight reached.

@@ -36,6 +36,7 @@ def build_trajectory(problem: Problem, wp: dict) -> dict:
                 theta=np.asarray(wp["alpha"]) + np.asarray(wp["gamma"]),
                 q=fq["q"], q_alpha=fq["q_alpha"], mach=fq["mach"], thrust=fq["thrust"], drag=fq["drag"],
                 lift=fq["lift"], stage=fq["stage"].astype(float))
+    traj["alpha_cmd"] = np.asarray(wp.get("alpha_cmd", wp["alpha"]))
     if "q_alpha" in wp:   # a mode that knows the q*alpha it flew (saturated controls) reports that
         traj["q_alpha"] = np.asarray(wp["q_alpha"])
     return traj

@@ -1,0 +1,133 @@
+"""Shared pieces of the baselines: initial state, trajectory columns, terminal figures, re-simulation divergence."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..constants import DEG
+from ..params import P_M_BURNOUT2, P_T1, P_T2, pack
+from ..physics import flight_quantities
+from ..problem import Problem
+from ..simulate import fly
+
+#: Terminal tolerances that define the "propellant margin" (the issue's definition).
+TOL_V_REL = 0.005            # |V - V_f| <= 0.5 % of V_f
+TOL_GAMMA_RAD = 0.5 * DEG    # |gamma - gamma_f| <= 0.5 deg
+TOL_H_M = 1.0                # the target altitude counts as reached within 1 m
+
+
+def initial_state(problem: Problem) -> np.ndarray:
+    """y0 = (V, gamma, m, r, beta) at lift-off."""
+    mi = problem.mission
+    return np.array([mi.initial_speed, mi.gamma0, problem.vehicle.liftoff_mass, mi.R0 + mi.h0, mi.beta0])
+
+
+def trajectory_from_states(problem: Problem, t, y, alpha) -> dict:
+    """The reported columns (as in solver.solution.TRAJECTORY_COLUMNS) from t, y = (V, gamma, m, r, beta), alpha."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    alpha = np.asarray(alpha, float)
+    R0 = problem.mission.R0
+    h = y[:, 3] - R0
+    fq = flight_quantities(problem, t, h, y[:, 0], y[:, 1], y[:, 2], alpha)
+    beta = y[:, 4]
+    return dict(t=t, h=h, beta=beta, downrange=R0 * (beta - beta[0]), V=y[:, 0], gamma=y[:, 1], m=y[:, 2],
+                alpha=alpha, alpha_trim=alpha, theta=alpha + y[:, 1], q=fq["q"], q_alpha=fq["q_alpha"],
+                mach=fq["mach"], thrust=fq["thrust"], drag=fq["drag"], lift=fq["lift"],
+                stage=fq["stage"].astype(float))
+
+
+def propellant_left(problem: Problem, t_f: float, m_f: float) -> float:
+    """Stage-2 propellant left (kg), as the network's summary computes it."""
+    P, _ = pack(problem)
+    if t_f <= P[P_T1]:
+        return float(problem.vehicle.stages[1].propellant_mass)
+    return float(max(m_f - P[P_M_BURNOUT2], 0.0))
+
+
+def terminal_summary(problem: Problem, traj: dict) -> dict:
+    """Flight time, final mass, terminal errors, max q, max |q alpha|, propellant left and margin."""
+    mi = problem.mission
+    t_f, m_f, V_f, g_f, h_f = (float(traj[k][-1]) for k in ("t", "m", "V", "gamma", "h"))
+    left = propellant_left(problem, t_f, m_f)
+    within = bool(abs(h_f - problem.target_altitude) <= TOL_H_M and abs(V_f - mi.v_f) <= TOL_V_REL * mi.v_f
+                  and abs(g_f - mi.gamma_f) <= TOL_GAMMA_RAD)
+    qa = np.abs(np.asarray(traj["q_alpha"]))
+    return dict(flight_time_s=t_f - float(traj["t"][0]), final_time_s=t_f, final_mass_kg=m_f, final_altitude_m=h_f,
+                final_V_m_s=V_f, final_gamma_deg=math.degrees(g_f), dh_m=h_f - problem.target_altitude,
+                dV_m_s=V_f - mi.v_f, dV_rel=(V_f - mi.v_f) / mi.v_f, dgamma_deg=math.degrees(g_f - mi.gamma_f),
+                max_q_pa=float(np.max(traj["q"])), max_q_alpha=float(np.max(qa)),
+                q_alpha_limit=problem.constraints.q_alpha_max,
+                q_alpha_violation=float(max(np.max(qa) - problem.constraints.q_alpha_max, 0.0)),
+                max_abs_alpha_deg=float(np.degrees(np.max(np.abs(traj["alpha"])))),
+                stage2_propellant_left_kg=left, within_tolerance=within,
+                propellant_margin_kg=left if within else None,
+                downrange_m=float(traj["downrange"][-1]))
+
+
+def safe_t_eval(te, control, P, t_start: float, t_end: float) -> np.ndarray:
+    """t_eval for solver.simulate.fly that contains every break (t1, t2, control switches) inside
+    (t_start, t_end] and t_end itself.
+
+    fly() restarts each segment from the last t_eval point of the previous one, so a segment whose last
+    t_eval point is before its end would lose that stretch of time (see docs/BASELINES.md).
+    """
+    br = np.concatenate([np.asarray(te, float), np.asarray(control.breaks, float), [P[P_T1], P[P_T2], t_end]])
+    br = np.unique(br)
+    return br[(br > t_start) & (br <= t_end)]
+
+
+def divergence(problem: Problem, t_ref, y_ref, control, t_end: float, P=None, tab=None) -> dict:
+    """Re-fly `control` from y_ref[0] with solver.simulate.fly (rtol 1e-10) to t_end and compare with the
+    reference states y_ref (V, gamma, m, r, beta) at the times t_ref that the re-flight reached.
+
+    Keys match Solution.resim: final_* at the last compared time, max_* over all compared times.
+    """
+    if P is None:
+        P, tab = pack(problem)
+    t_ref = np.asarray(t_ref, float)
+    y_ref = np.asarray(y_ref, float)
+    te = safe_t_eval(t_ref, control, P, float(t_ref[0]), float(t_end))
+    fl = fly(problem, control, float(t_ref[0]), y_ref[0], float(t_end), t_eval=te, P=P, tab=tab)
+    idx = np.searchsorted(fl.t, t_ref)
+    ok = idx < fl.t.size
+    ok[ok] &= np.abs(fl.t[idx[ok]] - t_ref[ok]) < 1e-9
+    # At t1 the reference may hold the pre- and post-drop rows; fly keeps the pre-drop one there.
+    dup = np.zeros_like(ok)
+    dup[1:] = np.diff(t_ref) == 0
+    ok &= ~dup
+    d = fl.y[idx[ok], :4] - y_ref[ok, :4]
+    n = int(ok.sum())
+    R0 = problem.mission.R0
+    out = dict(status=fl.status, points_compared=n, t_end_s=float(fl.t[-1]))
+    if n < 2:
+        out["status"] = f"re-simulation ended early ({fl.status})"
+        return out
+    out.update(final_dh_m=float(d[-1, 3]), final_dV_m_s=float(d[-1, 0]), final_dgamma_deg=float(np.degrees(d[-1, 1])),
+               final_dm_kg=float(d[-1, 2]), final_dV_rel=float(d[-1, 0] / max(abs(y_ref[ok][-1, 0]), 1e-9)),
+               max_dh_m=float(np.max(np.abs(d[:, 3]))), max_dV_m_s=float(np.max(np.abs(d[:, 0]))),
+               max_dgamma_deg=float(np.degrees(np.max(np.abs(d[:, 1])))))
+    out["flight"] = dict(t=fl.t, h=fl.y[:, 3] - R0, V=fl.y[:, 0], gamma=fl.y[:, 1], m=fl.y[:, 2], beta=fl.y[:, 4],
+                         alpha=fl.alpha)
+    return out
+
+
+REFLIGHT_SAMPLE_S = 0.1     # s, output spacing of a re-flight (where q*alpha is sampled)
+
+
+def reflight(problem: Problem, control, P=None, tab=None) -> tuple[dict, dict]:
+    """Fly `control` from lift-off with solver.simulate.fly (rtol 1e-10) to h_f, impact or stage-2 burnout.
+
+    Returns (terminal figures as terminal_summary plus status, trajectory columns sampled every 0.1 s).
+    """
+    if P is None:
+        P, tab = pack(problem)
+    y0 = initial_state(problem)
+    t0, t2 = problem.mission.t0, float(P[P_T2])
+    te = safe_t_eval(np.arange(t0 + REFLIGHT_SAMPLE_S, t2, REFLIGHT_SAMPLE_S), control, P, t0, t2)
+    fl = fly(problem, control, t0, y0, t2, t_eval=te, stop_altitude=problem.target_altitude, P=P, tab=tab)
+    traj = trajectory_from_states(problem, fl.t, fl.y, fl.alpha)
+    out = terminal_summary(problem, traj)
+    out["status"] = fl.status
+    return out, traj

@@ -1,0 +1,179 @@
+"""Numba kernels of the `dynamic` mode: arcs are integrated flight (RK4), landed on the next layer, binned."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .constants import NUMBA_OPTS
+from .layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T,
+                     S_V)
+from .params import P_DROP1, P_DTMAX, P_T1, P_T2
+from .physics import eom_saturated
+
+PAR_OPTS = dict(NUMBA_OPTS, parallel=True)
+
+ARC_LANDED = 0
+ARC_DESCENDS = 1      # r stops rising before the next layer
+ARC_STALLS = 2        # V collapsed
+ARC_TOO_LONG = 3      # no landing within MAX_STEPS steps
+LAND_TOL_M = 1e-3     # m, |r - r_next| accepted as landed
+MAX_STEPS = 4000
+V_MIN_M_S = 1.0       # m/s
+
+
+@njit(**NUMBA_OPTS)
+def _stage(t, dt, t1, t2):
+    """Stage burning over the step [t, t+dt] (dt may be negative)."""
+    tm = t + 0.5 * dt
+    if tm < t1:
+        return 1
+    if tm < t2:
+        return 2
+    return 0
+
+
+@njit(**NUMBA_OPTS)
+def rk4_step(t, V, g, m, r, b, ac, dt, st, P, fa, aa, am, acl, acd):
+    """One RK4 step of eqs 1-5 under commanded alpha ac (saturated inside every evaluation)."""
+    k1 = eom_saturated(t, V, g, m, r, ac, st, P, fa, aa, am, acl, acd)
+    h2 = 0.5 * dt
+    k2 = eom_saturated(t + h2, V + h2 * k1[0], g + h2 * k1[1], m + h2 * k1[2], r + h2 * k1[3], ac, st, P,
+                       fa, aa, am, acl, acd)
+    k3 = eom_saturated(t + h2, V + h2 * k2[0], g + h2 * k2[1], m + h2 * k2[2], r + h2 * k2[3], ac, st, P,
+                       fa, aa, am, acl, acd)
+    k4 = eom_saturated(t + dt, V + dt * k3[0], g + dt * k3[1], m + dt * k3[2], r + dt * k3[3], ac, st, P,
+                       fa, aa, am, acl, acd)
+    s = dt / 6.0
+    return (V + s * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]), g + s * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+            m + s * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]), r + s * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
+            b + s * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]), k1[5], k1[6])
+
+
+@njit(**NUMBA_OPTS)
+def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
+    """Fly under commanded alpha ac from (t, V, g, m, r, b) until r = r_next.
+
+    Steps are at most dt_max and aimed at the layer (a Newton step on r), split at t1 (stage-1 inert mass
+    dropped) and t2. rec: (N, 8) array or (0, 8); rows t, V, gamma, m, r, beta, alpha used, q at each step.
+    Returns (status, t, V, g, m, r, b, max |q alpha|, alpha used at the start, steps).
+    """
+    t1, t2, dtmax = P[P_T1], P[P_T2], P[P_DTMAX]
+    qa_max = 0.0
+    a0 = math.nan
+    nrec = rec.shape[0]
+    n = 0
+    for it in range(MAX_STEPS):
+        dr = r_next - r
+        if abs(dr) <= LAND_TOL_M:
+            return ARC_LANDED, t, V, g, m, r, b, qa_max, a0, n
+        if V < V_MIN_M_S:
+            return ARC_STALLS, t, V, g, m, r, b, qa_max, a0, n
+        rdot = V * math.sin(g)
+        if dr > 0.0 and rdot <= 0.0:
+            return ARC_DESCENDS, t, V, g, m, r, b, qa_max, a0, n
+        dt = dr / rdot
+        if dt > dtmax:
+            dt = dtmax
+        elif dt < -dtmax:
+            dt = -dtmax
+        drop = False
+        if dt > 0.0:
+            if t < t1 < t + dt:
+                dt = t1 - t
+                drop = True
+            elif t < t2 < t + dt:
+                dt = t2 - t
+        elif (t + dt < t1 <= t) or (t + dt < t2 <= t):
+            # A small overshoot just after a stage event: keep it rather than undo the event.
+            return ARC_LANDED, t, V, g, m, r, b, qa_max, a0, n
+        st = _stage(t, dt, t1, t2)
+        V, g, m, r, b, au, q = rk4_step(t, V, g, m, r, b, ac, dt, st, P, fa, aa, am, acl, acd)
+        t += dt
+        if drop:
+            t = t1
+            m -= P[P_DROP1]
+        if n == 0:
+            a0 = au
+        qa = abs(q * au)
+        if qa > qa_max:
+            qa_max = qa
+        if dt < 0.0 and n > 0:
+            # A Newton step back after an overshoot: this point replaces the overshot one, and the step
+            # that leads to it keeps the alpha it started with.
+            n -= 1
+            if n < nrec:
+                au, q = rec[n, 6], rec[n, 7]
+        if n < nrec:
+            rec[n, 0], rec[n, 1], rec[n, 2], rec[n, 3] = t, V, g, m
+            rec[n, 4], rec[n, 5], rec[n, 6], rec[n, 7] = r, b, au, q
+        n += 1
+    return ARC_TOO_LONG, t, V, g, m, r, b, qa_max, a0, n
+
+
+@njit(**PAR_OPTS)
+def dynamic_arcs(st_prev, n_prev, controls, r_next, cand, status, P, fa, aa, am, acl, acd):
+    """Fly every (label, control) pair of a layer; cand[a] gets the landed state of arc a = label*nc + c."""
+    nc = controls.shape[0]
+    rec = np.zeros((0, 8))
+    for a in prange(n_prev * nc):
+        k = a // nc
+        c = a - k * nc
+        s = st_prev[k]
+        res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], controls[c], r_next, P,
+                      fa, aa, am, acl, acd, rec)
+        status[a] = res[0]
+        o = cand[a]
+        o[S_T], o[S_V], o[S_GAMMA], o[S_M], o[S_R], o[S_BETA] = res[1], res[2], res[3], res[4], res[5], res[6]
+        o[S_ALPHA] = controls[c]
+        o[S_ALPHA_TRIM] = res[8]
+        o[S_QALPHA] = res[7]
+        o[S_LIFT] = 0.0
+        o[S_DRAG] = res[9]
+        o[S_CTRL] = c
+
+
+@njit(**NUMBA_OPTS)
+def gamma_bin(gamma, nb):
+    """Bins fine near 0 and 90 deg: floor(B acos(1 - 2 gamma / 90 deg) / pi), clamped."""
+    x = gamma / (0.5 * math.pi)
+    if x < 0.0:
+        x = 0.0
+    elif x > 1.0:
+        x = 1.0
+    k = int(nb * math.acos(1.0 - 2.0 * x) / math.pi)
+    return min(max(k, 0), nb - 1)
+
+
+@njit(**NUMBA_OPTS)
+def bin_labels(cand, status, nc, key, n_gamma, speed_bin, n_speed, slot_of_bin, best_arc):
+    """Keep the arc with the smallest key in every (gamma, V) bin; returns the number of bins used.
+
+    best_arc[0:count] receives the winning arc indices, in order of first occupation (deterministic).
+    """
+    count = 0
+    for a in range(cand.shape[0]):
+        if status[a] != 0:
+            continue
+        kv = int(cand[a, S_V] / speed_bin)
+        if kv >= n_speed:
+            kv = n_speed - 1
+        bi = gamma_bin(cand[a, S_GAMMA], n_gamma) * n_speed + kv
+        s = slot_of_bin[bi]
+        if s < 0:
+            slot_of_bin[bi] = count
+            best_arc[count] = a
+            count += 1
+        elif key[a] < key[best_arc[s]]:
+            best_arc[s] = a
+    # Reset the map for the next layer without touching every bin.
+    for s in range(count):
+        a = best_arc[s]
+        kv = int(cand[a, S_V] / speed_bin)
+        if kv >= n_speed:
+            kv = n_speed - 1
+        slot_of_bin[gamma_bin(cand[a, S_GAMMA], n_gamma) * n_speed + kv] = -1
+    return count
+
+

@@ -1,0 +1,143 @@
+"""The `dynamic` arc model: every arc is integrated flight, labels are binned by (gamma, V) per layer.
+
+The label p of a binned label is its arrival time t (s): within a bin, the earliest arrival wins, since
+at equal (r, V, gamma) it has burnt the least propellant. The weights act where they keep a meaning in an
+altitude-layered network (MODEL.md): in the goal's selection, trading arrival time (W_t) against terminal
+speed (W_V) and flight-path-angle (W_gamma) accuracy, each normalised over the candidates as eq 27 does.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .grid import layer_radii
+from .kernels_dynamic import (ARC_DESCENDS, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, bin_labels, dynamic_arcs,
+                              fly_arc)
+from .layout import (C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_BETA, S_CTRL,
+                     S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
+from .params import fast_atmosphere, pack
+from .problem import Problem
+from .sweep import Layer
+
+SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
+TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
+
+
+def control_set(problem: Problem) -> np.ndarray:
+    """Commanded angles of attack (rad), denser near 0: span * sign(u) u^2 for u evenly in [-1, 1]."""
+    d = problem.dynamic
+    u = np.linspace(-1.0, 1.0, d.n_controls) if d.n_controls > 1 else np.zeros(1)
+    return d.control_span * np.sign(u) * u * u
+
+
+class DynamicModel:
+    """Arc model for mode `dynamic`."""
+
+    name = "dynamic"
+    saturated_controls = True   # the commanded alpha is clipped at the q*alpha boundary in flight
+
+    def __init__(self, problem: Problem):
+        if problem.dynamic.control_set != "absolute":
+            raise NotImplementedError("dynamic.control_set 'program_offset' is not built yet")
+        self.problem = problem
+        self.P, self.tab = pack(problem)
+        self.radii = layer_radii(problem)
+        self.n_layers = problem.grid.n
+        self.controls = control_set(problem)
+        t = self.tab
+        self.arc_tables = (fast_atmosphere(t), t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd)
+        d = problem.dynamic
+        self.n_gamma = d.gamma_bins
+        self.n_speed = int(math.ceil(SPEED_RANGE_M_S / d.speed_bin))
+        self.slot_of_bin = np.full(self.n_gamma * self.n_speed, -1, np.int64)
+
+    def first_layer(self) -> Layer:
+        mi = self.problem.mission
+        lay = Layer.empty(1)
+        lay.p[0] = mi.t0
+        s = lay.state[0]
+        s[S_T], s[S_V], s[S_GAMMA] = mi.t0, mi.initial_speed, mi.gamma0
+        s[S_M], s[S_R], s[S_BETA] = self.problem.vehicle.liftoff_mass, self.radii[0], mi.beta0
+        s[S_CTRL] = -1
+        return lay
+
+    def step(self, j: int, prev: Layer, counters: np.ndarray) -> Layer:
+        nprev = prev.p.shape[0]
+        nc = self.controls.shape[0]
+        na = nprev * nc
+        cand = np.empty((na, prev.state.shape[1]))
+        status = np.empty(na, np.int64)
+        dynamic_arcs(prev.state, nprev, self.controls, self.radii[j], cand, status, self.P, *self.arc_tables)
+        ok = status == ARC_LANDED
+        key = np.where(ok, self.arc_key(prev.p, cand, nc), np.inf)
+        best = np.empty(na, np.int64)
+        count = bin_labels(cand, status, nc, key, self.n_gamma, self.problem.dynamic.speed_bin, self.n_speed,
+                           self.slot_of_bin, best)
+        best = best[:count]
+        cap = self.problem.dynamic.max_labels
+        if count > cap:
+            best = best[np.argsort(key[best], kind="stable")[:cap]]
+        counters[C_EVALUATED] += na
+        counters[C_FEASIBLE] += int(ok.sum())
+        counters[C_PRUNED_CLIMB] += int(np.sum((status == ARC_DESCENDS) | (status == ARC_TOO_LONG)))
+        counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
+        counters[C_PRUNED_BIN] += int(ok.sum()) - best.size
+        return Layer(p=key[best].copy(), parent=(best // nc).astype(np.int64), state=cand[best])
+
+    def arc_key(self, p_prev: np.ndarray, cand: np.ndarray, nc: int) -> np.ndarray:
+        """Label after each arc: the parent's label plus eq 26's speed and flight-path terms at the landing,
+        normalised by V_f and 90 deg. A tiny time term breaks ties."""
+        w, mi = self.problem.weights, self.problem.mission
+        wv, wg = w.W_V, w.W_gamma
+        s = wv + wg
+        if s <= 0:
+            wv = wg = 0.5
+        else:
+            wv, wg = wv / s, wg / s
+        inc = (wv * np.abs(mi.v_f - cand[:, S_V]) / mi.v_f + wg * np.abs(mi.gamma_f - cand[:, S_GAMMA]) / (0.5 * np.pi)
+               + TIE_BREAK_PER_S * cand[:, S_T])
+        return np.repeat(p_prev, nc) + inc
+
+    def goal_key(self, layer: Layer, mask: np.ndarray) -> np.ndarray:
+        """W_t (t - t_min)/(t_max - t_min) + W_V |dV|/max|dV| + W_gamma |dgamma|/max|dgamma| over the mask."""
+        w, mi = self.problem.weights, self.problem.mission
+        st = layer.state
+        t = st[:, S_T]
+        dv = np.abs(st[:, S_V] - mi.v_f)
+        dg = np.abs(st[:, S_GAMMA] - mi.gamma_f)
+
+        def norm(x, shift):
+            xs = x[mask]
+            lo = xs.min() if shift else 0.0
+            span = xs.max() - lo
+            return (x - lo) / span if span > 0 else np.zeros_like(x)
+        return w.W_t * norm(t, True) + w.W_V * norm(dv, False) + w.W_gamma * norm(dg, False)
+
+    def waypoints(self, states: np.ndarray) -> dict:
+        """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself."""
+        rows = [np.array([[states[0, S_T], states[0, S_V], states[0, S_GAMMA], states[0, S_M], states[0, S_R],
+                           states[0, S_BETA], math.nan, 0.0]])]
+        cmd = []
+        for k in range(1, states.shape[0]):
+            s, e = states[k - 1], states[k]
+            ac = self.controls[int(e[S_CTRL])]
+            rec = np.zeros((4000, 8))
+            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], ac, self.radii[k], self.P,
+                          *self.arc_tables, rec)
+            n = int(res[9])
+            if res[0] != ARC_LANDED or n == 0 or not np.allclose(rec[n - 1, :6], e[:6], rtol=0, atol=1e-6):
+                raise RuntimeError(f"replay of arc {k} did not land where the sweep did")
+            rows.append(rec[:n])
+            cmd.append(np.full(n, ac))
+        R = np.concatenate(rows)
+        ac_all = np.concatenate([np.concatenate(cmd) if cmd else np.zeros(0), [cmd[-1][-1] if cmd else 0.0]])
+        # rec rows hold the alpha used during the step that ends there; re-key to the step that starts there.
+        alpha_used = np.empty(R.shape[0])
+        alpha_used[:-1] = R[1:, 6]
+        alpha_used[-1] = R[-1, 6]
+        q = np.empty(R.shape[0])
+        q[:-1] = R[1:, 7]
+        q[-1] = R[-1, 7]
+        return dict(t=R[:, 0], V=R[:, 1], gamma=R[:, 2], m=R[:, 3], r=R[:, 4], beta=R[:, 5], alpha=alpha_used,
+                    alpha_cmd=ac_all, alpha_trim=alpha_used, q_alpha=alpha_used * q)

@@ -17,11 +17,11 @@ def add_problem_args(ap: argparse.ArgumentParser) -> None:
     g.add_argument("--vehicle", type=Path, default=None, help="vehicle/mission TOML (default: assets/vehicles/default.toml)")
     g.add_argument("--mode", choices=("paper", "dynamic"), default=None, help="arc model (default: dynamic)")
     g.add_argument("--m", type=int, default=None, help="paper mode: range nodes per layer")
-    g.add_argument("--n", type=int, default=None, help="altitude layers")
+    g.add_argument("--n", type=int, default=None, help="altitude layers of the active mode (paper 200, dynamic 100)")
     g.add_argument("--K", type=int, default=None, help="paper mode: field of view (arcs into a node)")
     g.add_argument("--weights", type=float, nargs=3, metavar=("W_t", "W_V", "W_gamma"), default=None,
                    help="cost weights, >= 0; scaled to sum to 1")
-    g.add_argument("--spacing", choices=("quadratic", "linear"), default=None, help="altitude spacing law")
+    g.add_argument("--spacing", choices=("quadratic", "linear"), default=None, help="altitude spacing law (active mode)")
     g.add_argument("--beta-spacing", choices=("quadratic", "linear"), default=None, help="paper mode: range spacing")
     g.add_argument("--beta-max-deg", type=float, default=None, help="paper mode: last range node, deg")
     g.add_argument("--enforce-trim", action="store_true", default=None, help="paper mode: require |alpha_trim| <= alpha_max")
@@ -39,8 +39,16 @@ def add_problem_args(ap: argparse.ArgumentParser) -> None:
 def problem_from_args(args: argparse.Namespace) -> Problem:
     prob = load_problem(args.vehicle)
     sec: dict = {}
-    grid = {k: v for k, v in (("m", args.m), ("n", args.n), ("K", args.K), ("altitude_spacing", args.spacing),
-                              ("beta_spacing", args.beta_spacing)) if v is not None}
+    dynamic = (args.mode or prob.options.mode) == "dynamic"
+    grid = {k: v for k, v in (("m", args.m), ("K", args.K), ("beta_spacing", args.beta_spacing)) if v is not None}
+    dyn = {k: v for k, v in (("gamma_bins", args.gamma_bins), ("speed_bin", args.speed_bin),
+                             ("n_controls", args.controls)) if v is not None}
+    # --n and --spacing set the layers of the active mode's network.
+    layers = dyn if dynamic else grid
+    if args.n is not None:
+        layers["layers" if dynamic else "n"] = args.n
+    if args.spacing is not None:
+        layers["altitude_spacing"] = args.spacing
     if args.beta_max_deg is not None:
         grid["beta_max"] = args.beta_max_deg * DEG
     if grid:
@@ -60,8 +68,6 @@ def problem_from_args(args: argparse.Namespace) -> Problem:
         opts["resimulate"] = False
     if opts:
         sec["options"] = opts
-    dyn = {k: v for k, v in (("gamma_bins", args.gamma_bins), ("speed_bin", args.speed_bin),
-                             ("n_controls", args.controls)) if v is not None}
     if dyn:
         sec["dynamic"] = dyn
     if args.q_alpha_max is not None:
@@ -86,13 +92,13 @@ def print_summary(sol, file=sys.stdout) -> None:
 def cmd_solve(args) -> int:
     from tqdm import tqdm
     prob = problem_from_args(args)
-    n = prob.grid.n
+    n = prob.n_layers
     bar = tqdm(total=n - 1, desc=f"{prob.options.mode} sweep", unit="layer", disable=args.quiet,
                file=sys.stderr)
     recorder = None
     if args.rrd is not None or args.connect is not None:
         from .recording import SolveRecorder
-        recorder = SolveRecorder(prob, path=args.rrd, connect=args.connect)
+        recorder = SolveRecorder(prob, path=args.rrd, connect=args.connect, max_points=args.rrd_max_points)
 
     def on_layer(j, p, reached, state):
         if j > 0:
@@ -141,6 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording to this .rrd file")
     so.add_argument("--connect", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None,
                     help="send the recording to a running Rerun viewer (loopback)")
+    so.add_argument("--rrd-max-points", type=int, default=4000, metavar="N",
+                    help="recording: at most N labels and grid nodes per layer, evenly decimated (0: all; default 4000)")
     so.add_argument("--json", action="store_true", help="also print the summary as JSON")
     so.add_argument("--quiet", action="store_true", help="no progress bar")
     so.set_defaults(func=cmd_solve)
@@ -168,6 +176,9 @@ def main(argv=None) -> int:
     except ProblemError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except ConnectionError as e:   # --connect: no Rerun viewer listening
+        print(f"error: {e}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         return 130
 

@@ -18,6 +18,7 @@ ARC_LANDED = 0
 ARC_DESCENDS = 1      # r stops rising before the next layer
 ARC_STALLS = 2        # V collapsed
 ARC_TOO_LONG = 3      # no landing within MAX_STEPS steps
+ARC_DUPLICATE = 4     # the same flight as a less extreme control that was saturated throughout
 LAND_TOL_M = 1e-3     # m, |r - r_next| accepted as landed
 MAX_STEPS = 4000
 V_MIN_M_S = 1.0       # m/s
@@ -46,9 +47,10 @@ def rk4_step(t, V, g, m, r, b, ac, dt, st, P, fa, aa, am, acl, acd):
     k4 = eom_saturated(t + dt, V + dt * k3[0], g + dt * k3[1], m + dt * k3[2], r + dt * k3[3], ac, st, P,
                        fa, aa, am, acl, acd)
     s = dt / 6.0
+    sat = k1[5] != ac and k2[5] != ac and k3[5] != ac and k4[5] != ac
     return (V + s * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]), g + s * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
             m + s * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]), r + s * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
-            b + s * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]), k1[5], k1[6])
+            b + s * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]), k1[5], k1[6], sat)
 
 
 @njit(**NUMBA_OPTS)
@@ -57,22 +59,23 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
 
     Steps are at most dt_max and aimed at the layer (a Newton step on r), split at t1 (stage-1 inert mass
     dropped) and t2. rec: (N, 8) array or (0, 8); rows t, V, gamma, m, r, beta, alpha used, q at each step.
-    Returns (status, t, V, g, m, r, b, max |q alpha|, alpha used at the start, steps).
+    Returns (status, t, V, g, m, r, b, max |q alpha|, alpha used at the start, steps, saturated throughout).
     """
     t1, t2, dtmax = P[P_T1], P[P_T2], P[P_DTMAX]
     qa_max = 0.0
     a0 = math.nan
     nrec = rec.shape[0]
     n = 0
+    all_sat = True
     for it in range(MAX_STEPS):
         dr = r_next - r
         if abs(dr) <= LAND_TOL_M:
-            return ARC_LANDED, t, V, g, m, r, b, qa_max, a0, n
+            return ARC_LANDED, t, V, g, m, r, b, qa_max, a0, n, all_sat
         if V < V_MIN_M_S:
-            return ARC_STALLS, t, V, g, m, r, b, qa_max, a0, n
+            return ARC_STALLS, t, V, g, m, r, b, qa_max, a0, n, all_sat
         rdot = V * math.sin(g)
         if dr > 0.0 and rdot <= 0.0:
-            return ARC_DESCENDS, t, V, g, m, r, b, qa_max, a0, n
+            return ARC_DESCENDS, t, V, g, m, r, b, qa_max, a0, n, all_sat
         dt = dr / rdot
         if dt > dtmax:
             dt = dtmax
@@ -87,9 +90,10 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
                 dt = t2 - t
         elif (t + dt < t1 <= t) or (t + dt < t2 <= t):
             # A small overshoot just after a stage event: keep it rather than undo the event.
-            return ARC_LANDED, t, V, g, m, r, b, qa_max, a0, n
+            return ARC_LANDED, t, V, g, m, r, b, qa_max, a0, n, all_sat
         st = _stage(t, dt, t1, t2)
-        V, g, m, r, b, au, q = rk4_step(t, V, g, m, r, b, ac, dt, st, P, fa, aa, am, acl, acd)
+        V, g, m, r, b, au, q, sat = rk4_step(t, V, g, m, r, b, ac, dt, st, P, fa, aa, am, acl, acd)
+        all_sat = all_sat and sat
         t += dt
         if drop:
             t = t1
@@ -109,29 +113,43 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
             rec[n, 0], rec[n, 1], rec[n, 2], rec[n, 3] = t, V, g, m
             rec[n, 4], rec[n, 5], rec[n, 6], rec[n, 7] = r, b, au, q
         n += 1
-    return ARC_TOO_LONG, t, V, g, m, r, b, qa_max, a0, n
+    return ARC_TOO_LONG, t, V, g, m, r, b, qa_max, a0, n, all_sat
 
 
 @njit(**PAR_OPTS)
-def dynamic_arcs(st_prev, n_prev, controls, r_next, cand, status, P, fa, aa, am, acl, acd):
-    """Fly every (label, control) pair of a layer; cand[a] gets the landed state of arc a = label*nc + c."""
+def dynamic_arcs(st_prev, n_prev, controls, order, r_next, cand, status, P, fa, aa, am, acl, acd):
+    """Fly every (label, control) pair of a layer; cand[a] gets the landed state of arc a = label*nc + c.
+
+    order lists the control indices outward from alpha = 0, first one sign, then (after a -1) the other.
+    Once an arc was saturated at the q*alpha or alpha limit throughout, the more extreme controls of that
+    sign fly the same arc; they are marked ARC_DUPLICATE instead of being flown again.
+    """
     nc = controls.shape[0]
     rec = np.zeros((0, 8))
-    for a in prange(n_prev * nc):
-        k = a // nc
-        c = a - k * nc
+    for k in prange(n_prev):
         s = st_prev[k]
-        res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], controls[c], r_next, P,
-                      fa, aa, am, acl, acd, rec)
-        status[a] = res[0]
-        o = cand[a]
-        o[S_T], o[S_V], o[S_GAMMA], o[S_M], o[S_R], o[S_BETA] = res[1], res[2], res[3], res[4], res[5], res[6]
-        o[S_ALPHA] = controls[c]
-        o[S_ALPHA_TRIM] = res[8]
-        o[S_QALPHA] = res[7]
-        o[S_LIFT] = 0.0
-        o[S_DRAG] = res[9]
-        o[S_CTRL] = c
+        saturated = False
+        for oi in range(order.shape[0]):
+            c = order[oi]
+            if c < 0:
+                saturated = False
+                continue
+            a = k * nc + c
+            if saturated:
+                status[a] = ARC_DUPLICATE
+                continue
+            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], controls[c], r_next, P,
+                          fa, aa, am, acl, acd, rec)
+            status[a] = res[0]
+            saturated = res[10] and controls[c] != 0.0
+            o = cand[a]
+            o[S_T], o[S_V], o[S_GAMMA], o[S_M], o[S_R], o[S_BETA] = res[1], res[2], res[3], res[4], res[5], res[6]
+            o[S_ALPHA] = controls[c]
+            o[S_ALPHA_TRIM] = res[8]
+            o[S_QALPHA] = res[7]
+            o[S_LIFT] = 0.0
+            o[S_DRAG] = res[9]
+            o[S_CTRL] = c
 
 
 @njit(**NUMBA_OPTS)

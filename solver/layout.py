@@ -25,6 +25,7 @@ C_PRUNED_STALL = 3     # V <= 0 at the arc's end
 C_PRUNED_TRIM = 4      # enforce_trim: |alpha_trim| > alpha_max
 C_PRUNED_CLIMB = 5     # dynamic: the arc cannot reach the next layer (descends or V collapses)
 C_PRUNED_BIN = 6       # dynamic: lost to a better label in its bin
-NC = 7
+C_DUPLICATE = 7        # dynamic: not flown, same flight as a less extreme saturated control
+NC = 8
 COUNTER_NAMES = ("evaluated", "feasible", "pruned_q_alpha", "pruned_stall", "pruned_trim", "pruned_climb",
-                 "pruned_bin")
+                 "pruned_bin", "duplicate")

@@ -12,11 +12,11 @@ import math
 import numpy as np
 
 from .grid import layer_radii
-from .kernels_dynamic import (ARC_DESCENDS, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, bin_labels, dynamic_arcs,
+from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, bin_labels, dynamic_arcs,
                               fly_arc)
-from .layout import (C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_BETA, S_CTRL,
+from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_BETA, S_CTRL,
                      S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
-from .params import fast_atmosphere, pack
+from .params import P_T2, fast_atmosphere, pack
 from .problem import Problem
 from .sweep import Layer
 
@@ -24,11 +24,20 @@ SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 
 
+
 def control_set(problem: Problem) -> np.ndarray:
     """Commanded angles of attack (rad), denser near 0: span * sign(u) u^2 for u evenly in [-1, 1]."""
     d = problem.dynamic
     u = np.linspace(-1.0, 1.0, d.n_controls) if d.n_controls > 1 else np.zeros(1)
     return d.control_span * np.sign(u) * u * u
+
+
+def control_order(controls: np.ndarray) -> np.ndarray:
+    """Control indices outward from 0: non-negative ones ascending, -1, then negative ones descending."""
+    idx = np.arange(controls.size)
+    pos = idx[controls >= 0][np.argsort(controls[controls >= 0], kind="stable")]
+    neg = idx[controls < 0][np.argsort(-controls[controls < 0], kind="stable")]
+    return np.concatenate([pos, [-1], neg]).astype(np.int64)
 
 
 class DynamicModel:
@@ -42,12 +51,13 @@ class DynamicModel:
             raise NotImplementedError("dynamic.control_set 'program_offset' is not built yet")
         self.problem = problem
         self.P, self.tab = pack(problem)
-        self.radii = layer_radii(problem)
-        self.n_layers = problem.grid.n
+        d = problem.dynamic
+        self.radii = layer_radii(problem, d.layers, d.altitude_spacing)
+        self.n_layers = d.layers
         self.controls = control_set(problem)
+        self.order = control_order(self.controls)
         t = self.tab
         self.arc_tables = (fast_atmosphere(t), t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd)
-        d = problem.dynamic
         self.n_gamma = d.gamma_bins
         self.n_speed = int(math.ceil(SPEED_RANGE_M_S / d.speed_bin))
         self.slot_of_bin = np.full(self.n_gamma * self.n_speed, -1, np.int64)
@@ -68,9 +78,10 @@ class DynamicModel:
         na = nprev * nc
         cand = np.empty((na, prev.state.shape[1]))
         status = np.empty(na, np.int64)
-        dynamic_arcs(prev.state, nprev, self.controls, self.radii[j], cand, status, self.P, *self.arc_tables)
+        dynamic_arcs(prev.state, nprev, self.controls, self.order, self.radii[j], cand, status, self.P,
+                     *self.arc_tables)
         ok = status == ARC_LANDED
-        key = np.where(ok, self.arc_key(prev.p, cand, nc), np.inf)
+        key = self.arc_key(prev.p, cand, ok, nc)
         best = np.empty(na, np.int64)
         count = bin_labels(cand, status, nc, key, self.n_gamma, self.problem.dynamic.speed_bin, self.n_speed,
                            self.slot_of_bin, best)
@@ -78,25 +89,23 @@ class DynamicModel:
         cap = self.problem.dynamic.max_labels
         if count > cap:
             best = best[np.argsort(key[best], kind="stable")[:cap]]
-        counters[C_EVALUATED] += na
+        dup = int(np.sum(status == ARC_DUPLICATE))
+        counters[C_EVALUATED] += na - dup
+        counters[C_DUPLICATE] += dup
         counters[C_FEASIBLE] += int(ok.sum())
         counters[C_PRUNED_CLIMB] += int(np.sum((status == ARC_DESCENDS) | (status == ARC_TOO_LONG)))
         counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
         counters[C_PRUNED_BIN] += int(ok.sum()) - best.size
         return Layer(p=key[best].copy(), parent=(best // nc).astype(np.int64), state=cand[best])
 
-    def arc_key(self, p_prev: np.ndarray, cand: np.ndarray, nc: int) -> np.ndarray:
-        """Label after each arc: the parent's label plus eq 26's speed and flight-path terms at the landing,
-        normalised by V_f and 90 deg. A tiny time term breaks ties."""
+    def arc_key(self, p_prev: np.ndarray, cand: np.ndarray, ok: np.ndarray, nc: int) -> np.ndarray:
+        """Label after each arc (see the module docstring); inf where the arc did not land."""
         w, mi = self.problem.weights, self.problem.mission
-        wv, wg = w.W_V, w.W_gamma
-        s = wv + wg
-        if s <= 0:
-            wv = wg = 0.5
-        else:
-            wv, wg = wv / s, wg / s
-        inc = (wv * np.abs(mi.v_f - cand[:, S_V]) / mi.v_f + wg * np.abs(mi.gamma_f - cand[:, S_GAMMA]) / (0.5 * np.pi)
-               + TIE_BREAK_PER_S * cand[:, S_T])
+        inc = np.full(cand.shape[0], np.inf)
+        c = cand[ok]
+        inc[ok] = (w.W_V * np.abs(mi.v_f - c[:, S_V]) / mi.v_f
+                   + w.W_gamma * np.abs(mi.gamma_f - c[:, S_GAMMA]) / (0.5 * np.pi)
+                   + w.W_t * c[:, S_T] / self.P[P_T2] + TIE_BREAK_PER_S * c[:, S_T])
         return np.repeat(p_prev, nc) + inc
 
     def goal_key(self, layer: Layer, mask: np.ndarray) -> np.ndarray:

@@ -244,9 +244,9 @@ class AlphaProgram:
 @dataclass(frozen=True)
 class Weights:
     """Cost weights, >= 0, summing to 1 (eq 11)."""
-    W_t: float = 0.0
-    W_V: float = 0.5
-    W_gamma: float = 0.5
+    W_t: float = 0.5
+    W_V: float = 0.25
+    W_gamma: float = 0.25
 
     def __post_init__(self):
         for n_ in ("W_t", "W_V", "W_gamma"):
@@ -290,16 +290,20 @@ class Grid:
 
 @dataclass(frozen=True)
 class DynamicSettings:
-    """The `dynamic` mode's arc model and label bins."""
-    n_controls: int = 41                #: angles of attack per label
+    """The `dynamic` mode's layers, arc model and label bins."""
+    layers: int = 100                   #: altitude layers, launch to target
+    altitude_spacing: str = "quadratic"  #: thin layers low down, where the ascent is sensitive; or "linear"
+    n_controls: int = 21                #: angles of attack per label
     control_set: str = "absolute"       #: "absolute" (alpha in +-span) or "program_offset" (eq 9 + offsets)
     control_span: float = 20.0 * DEG    #: rad, the controls span [-span, +span], denser near 0
-    gamma_bins: int = 192               #: flight-path-angle bins, fine near 0 and 90 deg
+    gamma_bins: int = 256               #: flight-path-angle bins, fine near 0 and 90 deg
     speed_bin: float = 45.0             #: m/s, speed bin width
     dt_max: float = 0.5                 #: s, largest RK4 step
     max_labels: int = 60000             #: cap on labels kept per layer
 
     def __post_init__(self):
+        _num("dynamic.layers", self.layers, 2, 10000, integer=True)
+        _choice("dynamic.altitude_spacing", self.altitude_spacing, SPACINGS)
         _num("dynamic.n_controls", self.n_controls, 1, 1001, integer=True)
         _choice("dynamic.control_set", self.control_set, CONTROL_SETS)
         _num("dynamic.control_span", self.control_span, 0, math.pi / 2)
@@ -311,10 +315,10 @@ class DynamicSettings:
 
 @dataclass(frozen=True)
 class Options:
-    mode: str = "paper"                 #: "paper" or "dynamic"
+    mode: str = "dynamic"               #: "dynamic" (flyable, ours) or "paper" (the method as published)
     enforce_trim: bool = False          #: paper mode: also require |alpha_trim| <= alpha_max
-    speed_tolerance: float | None = None  #: fraction of V_f; None: no terminal filter on V
-    gamma_tolerance: float | None = None  #: rad; None: no terminal filter on gamma
+    speed_tolerance: float | None = 0.005  #: fraction of V_f; None: no terminal filter on V
+    gamma_tolerance: float | None = 0.5 * DEG  #: rad; None: no terminal filter on gamma
     resimulate: bool = True             #: re-simulate the result with solve_ivp
     paper_cost: str = "absolute"        #: eq 26 as |V_f - V|, |gamma_f - gamma|; "signed" as printed; "chord": test cost
 
@@ -344,6 +348,11 @@ class Problem:
     dynamic: DynamicSettings = field(default_factory=DynamicSettings)
     options: Options = field(default_factory=Options)
     source: str = ""                    #: the vehicle file it came from
+
+    @property
+    def n_layers(self) -> int:
+        """Layers of the active mode's network."""
+        return self.dynamic.layers if self.options.mode == "dynamic" else self.grid.n
 
     @property
     def target_altitude(self) -> float:

@@ -109,25 +109,26 @@ def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=N
         sol = solve_ivp(_rhs_factory(control, P, tab, stage), (a, b), y, method="DOP853", rtol=RTOL, atol=ATOL,
                         t_eval=te if te is None or te.size else None, events=events, max_step=max_step,
                         dense_output=False)
+        sy = np.asarray(sol.y, float).reshape(y.size, -1)
         if te is None:
             ts.append(sol.t[1:])
-            ys.append(sol.y[:, 1:].T)
+            ys.append(sy[:, 1:].T)
         else:
-            ts.append(sol.t)
-            ys.append(sol.y.T)
-        y = sol.y[:, -1].copy()
+            ts.append(np.asarray(sol.t, float))
+            ys.append(sy.T)
         if sol.status == 1:
             for k, name in enumerate(("impact", "stalled", "target_altitude")):
                 if k < len(sol.t_events) and sol.t_events[k].size:
                     status = name
                     if te is not None:
                         ts.append(sol.t_events[k][:1])
-                        ys.append(sol.y_events[k][:1])
+                        ys.append(np.asarray(sol.y_events[k][:1], float).reshape(1, y.size))
                     break
             break
         if not sol.success:
             status = "failed"
             break
+        y = sy[:, -1].copy()
     t = np.concatenate(ts)
     Y = np.concatenate(ys)
     order = np.argsort(t, kind="stable")
@@ -173,7 +174,7 @@ def resimulate(problem: Problem, traj: dict, saturated: bool) -> dict:
                final_dm_kg=float(d[-1, 2]), final_dV_rel=float(d[-1, 0] / max(abs(net[-1, 0]), 1e-9)),
                max_dh_m=float(np.max(np.abs(d[:, 3]))), max_dV_m_s=float(np.max(np.abs(d[:, 0]))),
                max_dgamma_deg=float(np.degrees(np.max(np.abs(d[:, 1])))), t_end_s=float(fl.t[-1]),
-               points_compared=int(n))
+               points_compared=int(n), reached_end=bool(ok[-1]))
     out["flight"] = dict(t=fl.t, h=fl.y[:, 3] - R0, V=fl.y[:, 0], gamma=fl.y[:, 1], m=fl.y[:, 2], beta=fl.y[:, 4],
                          alpha=fl.alpha)
     return out

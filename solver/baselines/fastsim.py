@@ -36,7 +36,7 @@ NR = 10
 
 
 @njit(**NUMBA_OPTS)
-def _rk4_step(t, y, dt, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, out):
+def _rk4_step(t, y, dt, t_lo, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, out):
     k = np.empty((4, 5))
     yt = np.empty(5)
     for s in range(4):
@@ -49,7 +49,7 @@ def _rk4_step(t, y, dt, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, ac
             tt = t + c * dt
             for i in range(5):
                 yt[i] = y[i] + c * dt * k[s - 1, i]
-        a = alpha_program(tt, P)
+        a = alpha_program(max(tt, t_lo), P)   # right-hand limit at a segment start (eq 9 jumps at t1)
         d = eom(tt, yt[0], yt[1], yt[2], yt[3], a, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd)
         for i in range(5):
             k[s, i] = d[i]
@@ -93,11 +93,12 @@ def rk4_program(P, y0, t_start, dt_max, h_stop, atm_h, atm_t, atm_logp, atm_logr
         if seg == 1 and t_start < t1:
             y[2] -= P[P_DROP1]
         stage = stage_at(0.5 * (a_seg + b_seg), P)
+        t_lo = a_seg if seg == 0 else t1 + 1e-9 * max(1.0, abs(t1))
         nstep = int(math.ceil((b_seg - a_seg) / dt_max - 1e-9))
         dt = (b_seg - a_seg) / nstep
         for k in range(nstep):
             t = a_seg + k * dt
-            _rk4_step(t, y, dt, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, yn)
+            _rk4_step(t, y, dt, t_lo, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, yn)
             tn = a_seg + (k + 1) * dt
             hn = yn[3] - R0
             if hn >= h_stop:
@@ -107,7 +108,7 @@ def rk4_program(P, y0, t_start, dt_max, h_stop, atm_h, atm_t, atm_logp, atm_logr
                 s = dt
                 for it in range(30):
                     s = lo - flo * (hi - lo) / (fhi - flo)
-                    _rk4_step(t, y, s, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, yn)
+                    _rk4_step(t, y, s, t_lo, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, yn)
                     f = yn[3] - R0 - h_stop
                     if abs(f) < 1e-6:
                         break

@@ -40,7 +40,7 @@ UPPER = np.array([30.0, 20.0 * DEG, 100.0, 20.0 * DEG])
 PENALTY_WEIGHT_S = 100.0     # s per tolerance unit
 TOL_H_M = 1000.0             # m, altitude shortfall unit
 TOL_QA_REL = 0.01            # fraction of the q*alpha limit
-DT_GA_S = 0.1                # s, RK4 step of the GA's flights
+DT_GA_S = 0.2                # s, RK4 step of the GA's flights (aligned to t1 and t2)
 
 
 @dataclass

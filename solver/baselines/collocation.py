@@ -1,0 +1,424 @@
+"""Direct-collocation reference optimum (the method of GPOPS-II, PSOPT and Dymos) with CasADi + IPOPT.
+
+Problem (docs/BASELINES.md): minimise t_f, the time to reach h_f with V = V_f and gamma = gamma_f, subject
+to eqs 1-5, |q alpha| <= (q alpha)_max and |alpha| <= alpha_max, in two phases:
+  phase 1, stage 1 burning, t in [t0, t1] (fixed duration);
+  the stage-1 inert mass is dropped at t1;
+  phase 2, stage 2 burning, t in [t1, t_f], t_f <= t2 (no coast).
+Each phase is split into intervals with a piecewise-constant alpha and Legendre-Gauss-Radau collocation of
+the states (degree 3). The atmosphere and aero tables are smooth CasADi B-spline interpolants sampled
+from solver.physics (U.S. 1976 closed form below 86 km, the table above) and from problem.aero. The
+optimum's alpha history is re-flown with solver.simulate.fly(PiecewiseAlpha(..., saturated=False)), which
+holds the same piecewise-constant alpha, with the exact (non-smoothed) model.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..params import pack
+from ..physics import atmosphere_v
+from ..problem import Problem
+from ..simulate import PiecewiseAlpha, ProgramAlpha, fly
+from .common import divergence, initial_state, reflight, terminal_summary, trajectory_from_states
+
+DEGREE = 3                   # collocation points per interval (Radau)
+N1_DEFAULT = 60              # intervals in phase 1 (stage 1, fixed 81.9 s)
+N2_DEFAULT = 90              # intervals in phase 2 (stage 2, free end time)
+CONTINUATION = (4.0, 2.0, 1.0)   # solve at these multiples of the q*alpha limit, each warm-started from the last
+ATM_H_MIN_M, ATM_H_MAX_M, ATM_DH_M = -5000.0, 600000.0, 500.0   # atmosphere interpolant grid
+MACH_TOP = 60.0              # aero table extended (clamped values) to this Mach; the interpolant is 0 outside
+H_LO_M, H_HI_M = -1000.0, 400000.0   # altitude bounds of the NLP (inside the interpolant's grid)
+V_LO_M_S, V_HI_M_S = 50.0, 12000.0
+SCALE = np.array([1e3, 1.0, 1e4, 1e5, 0.1])   # state scales: V m/s, gamma rad, m kg, h m, beta rad
+IPOPT_OPTIONS = {"ipopt.max_iter": 3000, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6,
+                 "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+
+
+@dataclass
+class CollocationRun:
+    """One initial guess taken through the continuation."""
+    guess: str
+    stages: list                  #: per continuation step: factor, status, success, iterations, t_f, wall time
+    success: bool
+    status: str
+    t_f: float
+    wall_time_s: float
+    iterations: int
+    solution: dict | None = None  #: scaled decision values (for warm starts) and unscaled arrays
+
+
+@dataclass
+class CollocationResult:
+    status: str                   #: IPOPT's return status of the reported run ("Solve_Succeeded", ...)
+    success: bool
+    guess: str                    #: which initial guess gave the reported run
+    t_f: float                    #: s, from lift-off
+    wall_time_s: float            #: total over every guess and continuation step
+    iterations: int               #: IPOPT iterations over every guess and continuation step
+    n_intervals: tuple
+    runs: list                    #: every CollocationRun
+    summary: dict                 #: terminal_summary of the collocation trajectory, plus fields below
+    trajectory: dict              #: collocation states at every mesh and collocation point
+    knots: np.ndarray             #: interval boundaries (s)
+    alpha: np.ndarray             #: alpha per interval (rad)
+    resim: dict                   #: same-time divergence against solver.simulate.fly (Solution.resim keys)
+    reflight: dict                #: the alpha history re-flown to h_f with the exact model
+    reflight_trajectory: dict
+    model_check: dict = field(default_factory=dict)   #: interpolant vs exact atmosphere / aero errors
+
+
+# ---------------------------------------------------------------------------------------------
+# The smooth model
+
+def build_model(problem: Problem):
+    """CasADi functions of the smooth model: f(x_scaled, alpha, stage) -> dx/dt scaled, and q(x_scaled)."""
+    import casadi as ca
+
+    P, tab = pack(problem)
+    h = np.arange(ATM_H_MIN_M, ATM_H_MAX_M + ATM_DH_M, ATM_DH_M)
+    rho, p, a, _ = atmosphere_v(h, tab)   # below 0 m: the first layer's formula, as solver.physics does
+    f_lrho = ca.interpolant("log_rho", "bspline", [h], np.log(rho))
+    f_lp = ca.interpolant("log_p", "bspline", [h], np.log(p))
+    f_a = ca.interpolant("a_sound", "bspline", [h], a)
+    ae = problem.aero
+    mach = np.asarray(ae.mach, float)
+    cl, cd = np.asarray(ae.cl, float), np.asarray(ae.cd, float)
+    if mach[-1] < MACH_TOP:   # solver.physics clamps Mach to the table; extend with the last column
+        extra = np.linspace(mach[-1] + 1.0, MACH_TOP, 4)
+        mach = np.concatenate([mach, extra])
+        cl = np.concatenate([cl, np.repeat(cl[:, -1:], extra.size, axis=1)], axis=1)
+        cd = np.concatenate([cd, np.repeat(cd[:, -1:], extra.size, axis=1)], axis=1)
+    grid = [np.asarray(ae.alpha, float), mach]
+    f_cl = ca.interpolant("C_L", "bspline", grid, cl.ravel(order="F"))
+    f_cd = ca.interpolant("C_D", "bspline", grid, cd.ravel(order="F"))
+
+    v, mi = problem.vehicle, problem.mission
+    s1, s2 = v.stages
+    S, mu, R0 = v.reference_area, mi.mu, mi.R0
+    xs = ca.MX.sym("x", 5)
+    u = ca.MX.sym("alpha")
+    x = xs * SCALE
+    V, gam, m, hh = x[0], x[1], x[2], x[3]
+    r = R0 + hh
+    rho_ = ca.exp(f_lrho(hh))
+    p_ = ca.exp(f_lp(hh))
+    M = ca.fmin(V / f_a(hh), MACH_TOP - 1e-6)
+    uu = ca.vertcat(u, M)
+    CL, CD = f_cl(uu), f_cd(uu)
+    q = 0.5 * rho_ * V ** 2
+    g = mu / r ** 2
+    funcs = {}
+    for stage, st in ((1, s1), (2, s2)):
+        T = ca.fmax(st.vacuum_thrust - st.nozzle_exit_area * p_, 0.0)
+        md = st.mass_flow
+        dV = (T * ca.cos(u) - q * S * CD) / m - g * ca.sin(gam)
+        dg = (T * ca.sin(u) + q * S * CL) / (m * V) - (g / V - V / r) * ca.cos(gam)
+        dx = ca.vertcat(dV, dg, -md, V * ca.sin(gam), V * ca.cos(gam) / r) / SCALE
+        funcs[stage] = ca.Function(f"f{stage}", [xs, u], [dx])
+    fq = ca.Function("q", [xs], [q])
+    check = _model_check(problem, tab, f_lrho, f_lp, f_a, f_cl, f_cd)
+    return funcs, fq, check
+
+
+def _model_check(problem, tab, f_lrho, f_lp, f_a, f_cl, f_cd) -> dict:
+    """Largest relative error of the smooth interpolants against the exact model, on 0-300 km and the flight box."""
+    from ..physics import aero_v
+    h = np.linspace(0.0, 300e3, 3001) + 37.0
+    rho, p, a, _ = atmosphere_v(h, tab)
+    e_rho = np.max(np.abs(np.exp(np.array(f_lrho(h)).ravel()) / rho - 1))
+    e_p = np.max(np.abs(np.exp(np.array(f_lp(h)).ravel()) / p - 1))
+    e_a = np.max(np.abs(np.array(f_a(h)).ravel() / a - 1))
+    al = np.radians(np.linspace(-20, 20, 81)) + 1e-4
+    ma = np.linspace(0.05, 30.0, 300)
+    A, Mm = np.meshgrid(al, ma, indexing="ij")
+    cl, cd = aero_v(A.ravel(), Mm.ravel(), tab)
+    pts = np.vstack([A.ravel(), Mm.ravel()])
+    cl_s, cd_s = np.array(f_cl(pts)).ravel(), np.array(f_cd(pts)).ravel()
+    return dict(max_rel_err_rho=float(e_rho), max_rel_err_p=float(e_p), max_rel_err_a=float(e_a),
+                max_abs_err_cl=float(np.max(np.abs(cl_s - cl))), max_abs_err_cd=float(np.max(np.abs(cd_s - cd))),
+                max_cd=float(np.max(cd)))
+
+
+# ---------------------------------------------------------------------------------------------
+# The NLP
+
+def _radau():
+    import casadi as ca
+    tau = np.append(0.0, ca.collocation_points(DEGREE, "radau"))
+    C = np.zeros((DEGREE + 1, DEGREE + 1))   # C[r, j]: derivative of basis r at point j
+    D = np.zeros(DEGREE + 1)                # basis values at tau = 1
+    for r_ in range(DEGREE + 1):
+        coeff = np.array([1.0])
+        for s in range(DEGREE + 1):
+            if s != r_:
+                coeff = np.convolve(coeff, [1.0, -tau[s]]) / (tau[r_] - tau[s])
+        D[r_] = np.polyval(coeff, 1.0)
+        dcoeff = np.polyder(coeff)
+        for j in range(DEGREE + 1):
+            C[r_, j] = np.polyval(dcoeff, tau[j])
+    return tau, C, D
+
+
+class _NLP:
+    """Two-phase Radau collocation built once; solved for several q*alpha limits and initial guesses."""
+
+    def __init__(self, problem: Problem, n1: int, n2: int):
+        import casadi as ca
+        self.problem = problem
+        self.n = (n1, n2)
+        self.funcs, self.fq, self.model_check = build_model(problem)
+        self.tau, C, D = _radau()
+        v, mi, c = problem.vehicle, problem.mission, problem.constraints
+        self.t0 = mi.t0
+        self.t1 = mi.t0 + v.t1
+        self.t2 = mi.t0 + v.t2
+        opti = ca.Opti()
+        self.opti = opti
+        self.qa_lim = opti.parameter()
+        self.tf = opti.variable()
+        opti.set_initial(self.tf, 0.5 * (self.t1 + self.t2))
+        opti.subject_to(opti.bounded(self.t1 + 1.0, self.tf, self.t2))
+        lo = np.array([V_LO_M_S, -math.pi / 2, 0.0, H_LO_M, -1.0]) / SCALE
+        hi = np.array([V_HI_M_S, math.pi / 2 + 0.3, 2 * v.liftoff_mass, H_HI_M, 10.0]) / SCALE
+        self.X, self.U = [], []     # per phase: X (5, n*(d+1)+1), U (n,)
+        y0 = initial_state(problem) / SCALE
+        y0[3] = mi.h0 / SCALE[3]
+        x_prev_end = None
+        for ph, n in ((1, n1), (2, n2)):
+            X = opti.variable(5, n * (DEGREE + 1) + 1)
+            U = opti.variable(n)
+            self.X.append(X)
+            self.U.append(U)
+            for i in range(5):
+                opti.subject_to(opti.bounded(lo[i], X[i, :], hi[i]))
+            opti.subject_to(opti.bounded(-c.alpha_max, U, c.alpha_max))
+            if ph == 1:
+                opti.subject_to(X[:, 0] == y0)
+                dur = self.t1 - self.t0
+            else:
+                drop = np.zeros(5)
+                drop[2] = v.stages[0].inert_mass / SCALE[2]
+                opti.subject_to(X[:, 0] == x_prev_end - drop)
+                dur = self.tf - self.t1
+            hk = dur / n
+            f = self.funcs[ph]
+            for k in range(n):
+                base = k * (DEGREE + 1)
+                Xk = [X[:, base + j] for j in range(DEGREE + 1)]
+                for j in range(1, DEGREE + 1):
+                    xp = sum(C[r_, j] * Xk[r_] for r_ in range(DEGREE + 1))
+                    opti.subject_to(xp == hk * f(Xk[j], U[k]))
+                x_end = sum(D[r_] * Xk[r_] for r_ in range(DEGREE + 1))
+                nxt = X[:, base + DEGREE + 1]
+                opti.subject_to(nxt == x_end)
+                for j in range(DEGREE + 1):   # the interval's start and its Radau points (the last is its end)
+                    qa = self.fq(Xk[j]) * U[k]
+                    opti.subject_to(opti.bounded(-1.0, qa / self.qa_lim, 1.0))
+            x_prev_end = X[:, -1]
+        xf = self.X[1][:, -1]
+        opti.subject_to(xf[3] == problem.target_altitude / SCALE[3])
+        opti.subject_to(xf[0] == mi.v_f / SCALE[0])
+        opti.subject_to(xf[1] == mi.gamma_f / SCALE[1])
+        opti.minimize((self.tf - self.t1) / 100.0)
+        opti.solver("ipopt", dict(IPOPT_OPTIONS))
+
+    # ---- times of every column of X in each phase
+    def times(self, tf: float):
+        out = []
+        for ph, n in ((1, self.n[0]), (2, self.n[1])):
+            a, b = (self.t0, self.t1) if ph == 1 else (self.t1, tf)
+            hk = (b - a) / n
+            t = [a + hk * (k + self.tau[j]) for k in range(n) for j in range(DEGREE + 1)]
+            out.append(np.append(t, b))
+        return out
+
+    def set_guess(self, guess: dict):
+        o = self.opti
+        o.set_initial(self.tf, guess["tf"])
+        for ph in range(2):
+            o.set_initial(self.X[ph], guess["X"][ph])
+            o.set_initial(self.U[ph], guess["U"][ph])
+        if "lam_g" in guess:
+            o.set_initial(o.lam_g, guess["lam_g"])
+
+    def solve(self, qa_lim: float):
+        o = self.opti
+        o.set_value(self.qa_lim, qa_lim)
+        t = time.perf_counter()
+        try:
+            sol = o.solve()
+            ok = True
+        except RuntimeError:
+            sol = o.debug
+            ok = False
+        wall = time.perf_counter() - t
+        st = o.stats()
+        status = st.get("return_status", "unknown")
+        ok = ok and bool(st.get("success", False))
+        vals = dict(tf=float(sol.value(self.tf)), X=[np.array(sol.value(x)) for x in self.X],
+                    U=[np.atleast_1d(np.array(sol.value(u))) for u in self.U], lam_g=np.array(sol.value(o.lam_g)))
+        return ok, status, int(st.get("iter_count", -1)), wall, vals
+
+
+# ---------------------------------------------------------------------------------------------
+# Initial guesses
+
+def _guess_from_flight(nlp: _NLP, t_fl, y_fl, alpha_fl, tf: float) -> dict:
+    """Interpolate a forward flight (t, y rows V gamma m r beta, alpha) onto the mesh."""
+    R0 = nlp.problem.mission.R0
+    ts = nlp.times(tf)
+    t_fl = np.asarray(t_fl)
+    y = np.asarray(y_fl, float).copy()
+    y[:, 3] -= R0
+    X, U = [], []
+    for ph, t in enumerate(ts):
+        # Phase 2 is time-stretched so the flight's end maps to tf.
+        if ph == 1 and t_fl[-1] > nlp.t1:
+            tq = nlp.t1 + (t - nlp.t1) * (t_fl[-1] - nlp.t1) / (tf - nlp.t1)
+        else:
+            tq = t
+        sel = (t_fl <= nlp.t1 + 1e-9) if ph == 0 else (t_fl >= nlp.t1 - 1e-9)
+        tt, yy, aa = t_fl[sel], y[sel], np.asarray(alpha_fl)[sel]
+        if tt.size < 2:
+            tt, yy, aa = t_fl, y, np.asarray(alpha_fl)
+        Xi = np.vstack([np.interp(tq, tt, yy[:, i]) for i in range(5)]) / SCALE[:, None]
+        if ph == 1:   # the mass is known exactly: constant mass flow after the drop
+            s2 = nlp.problem.vehicle.stages[1]
+            m1 = X[0][2, -1] * SCALE[2] - nlp.problem.vehicle.stages[0].inert_mass
+            Xi[2] = (m1 - s2.mass_flow * (t - nlp.t1)) / SCALE[2]
+        n = nlp.n[ph]
+        tk = t[: n * (DEGREE + 1)].reshape(n, DEGREE + 1)[:, 0]
+        tk_q = tq[: n * (DEGREE + 1)].reshape(n, DEGREE + 1)[:, 0]
+        U.append(np.interp(tk_q, tt, aa))
+        X.append(Xi)
+    return dict(tf=tf, X=X, U=U)
+
+
+def guess_linear(nlp: _NLP, tf: float = 250.0) -> dict:
+    """A crude guess: V, gamma and h linear in time between the boundary values, exact mass, alpha = 0."""
+    mi, v = nlp.problem.mission, nlp.problem.vehicle
+    t = np.linspace(nlp.t0, tf, 400)
+    s = (t - t[0]) / (t[-1] - t[0])
+    V = mi.initial_speed + (mi.v_f - mi.initial_speed) * s
+    gam = mi.gamma0 + (mi.gamma_f - mi.gamma0) * s
+    h = mi.h0 + (nlp.problem.target_altitude - mi.h0) * s
+    s1, s2 = v.stages
+    m = np.where(t <= nlp.t1, v.liftoff_mass - s1.mass_flow * (t - nlp.t0),
+                 v.liftoff_mass - s1.propellant_mass - s1.inert_mass - s2.mass_flow * (t - nlp.t1))
+    beta = 0.1 * s
+    y = np.column_stack([V, gam, m, h + mi.R0, beta])
+    return _guess_from_flight(nlp, t, y, np.zeros_like(t), tf)
+
+
+def guess_program(nlp: _NLP, alpha_program: dict | None = None) -> dict:
+    """A forward flight of an eq 9 alpha program (the problem's own, or the given section) to h_f or t2."""
+    prob = nlp.problem if alpha_program is None else nlp.problem.replace(alpha_program=alpha_program)
+    P, tab = pack(prob)
+    fl = fly(prob, ProgramAlpha(P), prob.mission.t0, initial_state(prob), nlp.t2, stop_altitude=prob.target_altitude,
+             P=P, tab=tab, max_step=1.0)
+    tf = float(min(max(fl.t[-1], nlp.t1 + 20.0), nlp.t2))
+    return _guess_from_flight(nlp, fl.t, fl.y, fl.alpha, tf)
+
+
+# ---------------------------------------------------------------------------------------------
+# The public call
+
+def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAULT, guesses=("linear", "program"),
+                      ga_program: dict | None = None, continuation=CONTINUATION, verbose: bool = False,
+                      stop_at_first: bool = False) -> CollocationResult:
+    """Solve the two-phase minimum-time ascent from each initial guess by q*alpha continuation.
+
+    guesses: names among "linear" (crude), "program" (the problem's eq 9 program flown forward) and "ga"
+    (the eq 9 program `ga_program` flown forward). The reported optimum is the converged run with the
+    smallest t_f; every run's status is kept in `runs`.
+    """
+    t_all = time.perf_counter()
+    nlp = _NLP(problem, n1, n2)
+    qa = problem.constraints.q_alpha_max
+    runs = []
+    for g in guesses:
+        if g == "linear":
+            guess = guess_linear(nlp)
+        elif g == "program":
+            guess = guess_program(nlp)
+        elif g == "ga":
+            if ga_program is None:
+                continue
+            guess = guess_program(nlp, ga_program)
+        else:
+            raise ValueError(f"unknown initial guess {g!r}")
+        stages, vals = [], None
+        ok = False
+        status = "not run"
+        wall = 0.0
+        iters = 0
+        for fac in continuation:
+            nlp.set_guess(guess if vals is None else vals)
+            ok, status, it, w, vals = nlp.solve(fac * qa)
+            wall += w
+            iters += max(it, 0)
+            stages.append(dict(q_alpha_factor=fac, success=ok, status=status, iterations=it, t_f=vals["tf"],
+                               wall_time_s=w))
+            if verbose:
+                print(f"collocation [{g}] x{fac:g} q*alpha: {status}, {it} iterations, t_f = {vals['tf']:.3f} s, "
+                      f"{w:.1f} s")
+        runs.append(CollocationRun(guess=g, stages=stages, success=ok and stages[-1]["q_alpha_factor"] == 1.0,
+                                   status=status, t_f=vals["tf"], wall_time_s=wall, iterations=iters, solution=vals))
+        if stop_at_first and runs[-1].success:
+            break
+    ok_runs = [r for r in runs if r.success]
+    best = min(ok_runs, key=lambda r: r.t_f) if ok_runs else min(runs, key=lambda r: r.t_f)
+    res = _finish(nlp, best, runs, time.perf_counter() - t_all)
+    return res
+
+
+def _finish(nlp: _NLP, best: CollocationRun, runs: list, wall: float) -> CollocationResult:
+    prob = nlp.problem
+    vals = best.solution
+    tf = vals["tf"]
+    ts = nlp.times(tf)
+    R0 = prob.mission.R0
+    # Every point, phase 1 then phase 2 (t1 appears twice: before and after the drop).
+    t_all, y_all, a_all = [], [], []
+    knots, alpha = [], []
+    for ph in range(2):
+        X = vals["X"][ph] * SCALE[:, None]
+        U = vals["U"][ph]
+        n = nlp.n[ph]
+        idx = np.minimum(np.arange(X.shape[1]) // (DEGREE + 1), n - 1)
+        t_all.append(ts[ph])
+        y = X.T.copy()
+        y[:, 3] += R0
+        y_all.append(y)
+        a_all.append(U[idx])
+        knots.append(ts[ph][: n * (DEGREE + 1)].reshape(n, DEGREE + 1)[:, 0])
+        alpha.append(U)
+    knots = np.append(np.concatenate(knots), tf)
+    alpha = np.concatenate(alpha)
+    t = np.concatenate(t_all)
+    y = np.concatenate(y_all)
+    a = np.concatenate(a_all)
+    traj = trajectory_from_states(prob, t, y, a)
+    summ = terminal_summary(prob, traj)
+    summ.update(status=best.status, success=best.success, guess=best.guess, wall_time_s=wall,
+                iterations=sum(r.iterations for r in runs), n_intervals=list(nlp.n), degree=DEGREE,
+                q_alpha_max_on_mesh=float(np.max(np.abs(traj["q_alpha"]))))
+    # Re-simulation with the exact model: same-time divergence at the interval boundaries...
+    ctl = PiecewiseAlpha(knots, alpha, saturated=False)
+    n1 = nlp.n[0]
+    b1 = np.arange(0, n1 * (DEGREE + 1) + 1, DEGREE + 1)          # phase-1 boundaries incl. its end (pre-drop)
+    b2 = np.arange(DEGREE + 1, nlp.n[1] * (DEGREE + 1) + 1, DEGREE + 1)   # phase-2 boundaries after t1
+    t_ref = np.concatenate([ts[0][b1], ts[1][b2]])
+    y_ref = np.concatenate([y_all[0][b1], y_all[1][b2]])
+    P, tab = pack(prob)
+    resim = divergence(prob, t_ref, y_ref, ctl, tf, P=P, tab=tab)
+    # ...and the same alpha history flown to h_f (or burnout) with the exact model.
+    refl, refl_traj = reflight(prob, ctl, P=P, tab=tab)
+    return CollocationResult(status=best.status, success=best.success, guess=best.guess, t_f=tf, wall_time_s=wall,
+                             iterations=summ["iterations"], n_intervals=tuple(nlp.n), runs=runs, summary=summ,
+                             trajectory=traj, knots=knots, alpha=alpha, resim=resim, reflight=refl,
+                             reflight_trajectory=refl_traj, model_check=nlp.model_check)

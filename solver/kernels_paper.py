@@ -19,21 +19,16 @@ TINY = 1e-300
 
 
 @njit(**NUMBA_OPTS)
-def cl_at(alpha, km, wm, aero_alpha, aero_c):
-    """A table coefficient at alpha with a precomputed Mach bracket (km, wm)."""
-    ka, wa = _bracket(alpha, aero_alpha)
-    return ((1 - wa) * ((1 - wm) * aero_c[ka, km] + wm * aero_c[ka, km + 1])
-            + wa * ((1 - wm) * aero_c[ka + 1, km] + wm * aero_c[ka + 1, km + 1]))
-
-
-@njit(**NUMBA_OPTS)
 def invert_at(cl, km, wm, aero_alpha, aero_cl):
-    """Trim alpha for cl at a Mach bracket, clamped to the table; returns (alpha, clamped)."""
+    """Trim alpha for cl at a Mach bracket, clamped to the table.
+
+    Returns (alpha, clamped, ka, wa): the alpha bracket is reused to read C_D without a second search.
+    """
     na = aero_alpha.shape[0]
     if cl <= (1 - wm) * aero_cl[0, km] + wm * aero_cl[0, km + 1]:
-        return aero_alpha[0], True
+        return aero_alpha[0], True, 0, 0.0
     if cl >= (1 - wm) * aero_cl[na - 1, km] + wm * aero_cl[na - 1, km + 1]:
-        return aero_alpha[na - 1], True
+        return aero_alpha[na - 1], True, na - 2, 1.0
     lo, hi = 0, na - 1
     while hi - lo > 1:
         mid = (lo + hi) >> 1
@@ -43,7 +38,15 @@ def invert_at(cl, km, wm, aero_alpha, aero_cl):
             hi = mid
     v0 = (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1]
     v1 = (1 - wm) * aero_cl[hi, km] + wm * aero_cl[hi, km + 1]
-    return aero_alpha[lo] + (cl - v0) / (v1 - v0) * (aero_alpha[hi] - aero_alpha[lo]), False
+    wa = (cl - v0) / (v1 - v0)
+    return aero_alpha[lo] + wa * (aero_alpha[hi] - aero_alpha[lo]), False, lo, wa
+
+
+@njit(**NUMBA_OPTS)
+def coeff_at(ka, wa, km, wm, aero_c):
+    """A table coefficient at an (alpha, Mach) bracket."""
+    return ((1 - wa) * ((1 - wm) * aero_c[ka, km] + wm * aero_c[ka, km + 1])
+            + wa * ((1 - wm) * aero_c[ka + 1, km] + wm * aero_c[ka + 1, km + 1]))
 
 
 @njit(**NUMBA_OPTS)
@@ -52,24 +55,27 @@ def paper_arc(V, gin, m, t, rk, ri, cosd, sind, alpha, q, km, wm, p_amb, P, aero
 
     Returns (dt, V_end, gamma_arc, m_end, t_end, alpha_trim, trim_bad, L, D).
     """
-    ds = math.sqrt(max(ri * ri + rk * rk - 2.0 * ri * rk * cosd, 0.0))
-    gam = math.atan2(ri * cosd - rk, ri * sind)
+    dy = ri * cosd - rk
+    dx = ri * sind
+    ds = math.sqrt(dx * dx + dy * dy)
+    gam = math.atan2(dy, dx)
     dt = ds / V
     g = P[P_MU] / (rk * rk)
     t1, t2 = P[P_T1], P[P_T2]
     st0 = 1 if t < t1 else (2 if t < t2 else 0)
     T0, _ = thrust_mdot(st0, p_amb, P)
-    cg = math.cos(gam)
+    cg = dx / ds if ds > 0.0 else 0.0
     # Eq 2 solved for L (eq 23 plus the m V^2 cos(gamma)/r term it drops).
     gdot = (gam - gin) / dt if dt > 0.0 else 0.0
     L = m * V * gdot + m * g * cg - m * V * V * cg / rk - T0 * math.sin(alpha)
     qs = q * P[P_S]
     cl = L / qs if qs > TINY else (1e30 if L > 0 else -1e30)
-    a_trim, clamped = invert_at(cl, km, wm, aero_alpha, aero_cl)
+    a_trim, clamped, ka, wa = invert_at(cl, km, wm, aero_alpha, aero_cl)
     trim_bad = clamped or abs(a_trim) > P[P_AMAX]
-    D = qs * cl_at(a_trim, km, wm, aero_alpha, aero_cd)
+    D = qs * coeff_at(ka, wa, km, wm, aero_cd)
     # Thrust integrates only while a stage burns; the arc is split at t1 and t2 (MODEL.md).
-    ca, sgam = math.cos(alpha), math.sin(gam)
+    ca = math.cos(alpha)
+    sgam = dy / ds if ds > 0.0 else 1.0
     tt, rem, Vn, mn = t, dt, V, m
     for _ in range(3):
         if rem <= 0.0:

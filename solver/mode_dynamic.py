@@ -12,8 +12,7 @@ import math
 import numpy as np
 
 from .grid import layer_radii
-from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, bin_labels, dynamic_arcs,
-                              fly_arc)
+from .kernels_dynamic import ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, dynamic_arcs, fly_arc
 from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_BETA, S_CTRL,
                      S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
 from .params import P_T2, fast_atmosphere, pack
@@ -30,6 +29,12 @@ def control_set(problem: Problem) -> np.ndarray:
     d = problem.dynamic
     u = np.linspace(-1.0, 1.0, d.n_controls) if d.n_controls > 1 else np.zeros(1)
     return d.control_span * np.sign(u) * u * u
+
+
+def gamma_bins(gamma: np.ndarray, nb: int) -> np.ndarray:
+    """Flight-path-angle bins, fine near 0 and 90 deg: floor(B acos(1 - 2 gamma / 90 deg) / pi), clamped."""
+    x = np.clip(gamma / (0.5 * np.pi), 0.0, 1.0)
+    return np.clip((nb * np.arccos(1.0 - 2.0 * x) / np.pi).astype(np.int64), 0, nb - 1)
 
 
 def control_order(controls: np.ndarray) -> np.ndarray:
@@ -60,7 +65,6 @@ class DynamicModel:
         self.arc_tables = (fast_atmosphere(t), t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd)
         self.n_gamma = d.gamma_bins
         self.n_speed = int(math.ceil(SPEED_RANGE_M_S / d.speed_bin))
-        self.slot_of_bin = np.full(self.n_gamma * self.n_speed, -1, np.int64)
 
     def first_layer(self) -> Layer:
         mi = self.problem.mission
@@ -82,12 +86,9 @@ class DynamicModel:
                      *self.arc_tables)
         ok = status == ARC_LANDED
         key = self.arc_key(prev.p, cand, ok, nc)
-        best = np.empty(na, np.int64)
-        count = bin_labels(cand, status, nc, key, self.n_gamma, self.problem.dynamic.speed_bin, self.n_speed,
-                           self.slot_of_bin, best)
-        best = best[:count]
+        best = self.bin_winners(cand, ok, key)
         cap = self.problem.dynamic.max_labels
-        if count > cap:
+        if best.size > cap:
             best = best[np.argsort(key[best], kind="stable")[:cap]]
         dup = int(np.sum(status == ARC_DUPLICATE))
         counters[C_EVALUATED] += na - dup
@@ -97,6 +98,19 @@ class DynamicModel:
         counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
         counters[C_PRUNED_BIN] += int(ok.sum()) - best.size
         return Layer(p=key[best].copy(), parent=(best // nc).astype(np.int64), state=cand[best])
+
+    def bin_winners(self, cand: np.ndarray, ok: np.ndarray, key: np.ndarray) -> np.ndarray:
+        """Arc indices of the smallest key in each (gamma, V) bin, ties to the lower index, ordered by bin."""
+        arcs = np.flatnonzero(ok)
+        if arcs.size == 0:
+            return arcs
+        bins = gamma_bins(cand[arcs, S_GAMMA], self.n_gamma) * self.n_speed + np.minimum(
+            (cand[arcs, S_V] / self.problem.dynamic.speed_bin).astype(np.int64), self.n_speed - 1)
+        order = np.lexsort((arcs, key[arcs], bins))
+        b = bins[order]
+        first = np.ones(b.size, bool)
+        first[1:] = b[1:] != b[:-1]
+        return arcs[order[first]]
 
     def arc_key(self, p_prev: np.ndarray, cand: np.ndarray, ok: np.ndarray, nc: int) -> np.ndarray:
         """Label after each arc (see the module docstring); inf where the arc did not land."""

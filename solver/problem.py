@@ -307,8 +307,8 @@ class DynamicSettings:
         _num("dynamic.n_controls", self.n_controls, 1, 1001, integer=True)
         _choice("dynamic.control_set", self.control_set, CONTROL_SETS)
         _num("dynamic.control_span", self.control_span, 0, math.pi / 2)
-        _num("dynamic.gamma_bins", self.gamma_bins, 1, 100000, integer=True)
-        _num("dynamic.speed_bin", self.speed_bin, 0.01, 1e4)
+        _num("dynamic.gamma_bins", self.gamma_bins, 1, 10_000_000, integer=True)
+        _num("dynamic.speed_bin", self.speed_bin, 1e-6, 1e4)
         _num("dynamic.dt_max", self.dt_max, 1e-3, 100)
         _num("dynamic.max_labels", self.max_labels, 1, 10_000_000, integer=True)
 

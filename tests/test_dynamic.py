@@ -1,0 +1,107 @@
+"""The `dynamic` mode: brute-force equality on a tiny network, the default target, and flyability."""
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from solver import default_problem, solve
+from solver.kernels_dynamic import ARC_LANDED, fly_arc
+from solver.layout import S_BETA, S_GAMMA, S_M, S_R, S_T, S_V
+from solver.mode_dynamic import DynamicModel
+
+DEG = math.pi / 180
+
+
+def tiny_problem(layers=4, controls=3):
+    # Bins so fine that no two distinct flights share one: the sweep then keeps every label.
+    return default_problem(
+        options=dict(mode="dynamic", speed_tolerance=None, gamma_tolerance=None, resimulate=False),
+        mission=dict(h_f=3000.0),
+        dynamic=dict(layers=layers, n_controls=controls, control_span=10 * DEG, gamma_bins=10_000_000,
+                     speed_bin=1e-6, altitude_spacing="linear"))
+
+
+def brute_force(prob):
+    """Every control sequence flown arc by arc; the goal chosen with the model's own rules."""
+    model = DynamicModel(prob)
+    first = model.first_layer().state[0]
+    finals, costs = [], []
+    for seq in itertools.product(range(model.controls.size), repeat=model.n_layers - 1):
+        s = (first[S_T], first[S_V], first[S_GAMMA], first[S_M], first[S_R], first[S_BETA])
+        p = model.first_layer().p[:1]
+        ok = True
+        for j, c in enumerate(seq, start=1):
+            res = fly_arc(*s, model.controls[c], model.radii[j], model.P, *model.arc_tables, np.zeros((0, 8)))
+            if res[0] != ARC_LANDED:
+                ok = False
+                break
+            s = res[1:7]
+            row = np.zeros((1, 12))
+            row[0, :6] = s
+            p = model.arc_key(p, row, np.array([True]), 1)
+        if ok:
+            finals.append(s)
+            costs.append(p[0])
+    return model, np.array(finals), np.array(costs)
+
+
+@pytest.mark.parametrize("layers,controls", [(3, 3), (4, 3)])
+def test_sweep_equals_brute_force(layers, controls):
+    prob = tiny_problem(layers, controls)
+    model, finals, costs = brute_force(prob)
+    sol = solve(prob)
+    top = np.isfinite(sol.labels[-1])
+    # Every distinct flight survives (saturated duplicates fly identical arcs and share a bin).
+    distinct = np.unique(np.round(finals[:, :3], 9), axis=0).shape[0]
+    assert top.sum() == distinct
+    # The same goal rule over the brute-force set picks the same flight.
+    from solver.sweep import Layer
+    lay = Layer(p=costs, parent=np.zeros(costs.size, np.int64), state=np.zeros((costs.size, 12)))
+    lay.state[:, :6] = finals
+    key = model.goal_key(lay, np.ones(costs.size, bool))
+    best = finals[np.argmin(key)]
+    assert sol.trajectory["t"][-1] == pytest.approx(best[0], abs=1e-9)
+    assert sol.trajectory["V"][-1] == pytest.approx(best[1], abs=1e-9)
+    assert sol.trajectory["gamma"][-1] == pytest.approx(best[2], abs=1e-12)
+    assert sol.summary["goal_cost"] == pytest.approx(costs[np.argmin(key)], rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def default_dynamic():
+    """The documented default grid: 100 quadratic layers, 256 gamma bins x 45 m/s, 21 controls in +-20 deg."""
+    prob = default_problem()
+    assert prob.options.mode == "dynamic"
+    return solve(prob)
+
+
+def test_default_reaches_target(default_dynamic):
+    sol = default_dynamic
+    s = sol.summary
+    assert sol.status == "optimal"
+    assert abs(s["final_altitude_m"] - 250e3) < 1.0
+    assert abs(s["dV_rel"]) <= 0.005
+    assert abs(s["dgamma_deg"]) <= 0.5
+    assert s["max_q_alpha"] <= sol.problem.constraints.q_alpha_max * (1 + 1e-9)
+    assert np.all(np.abs(sol.trajectory["alpha"]) <= sol.problem.constraints.alpha_max + 1e-12)
+    assert s["stage2_propellant_left_kg"] > 0
+
+
+def test_default_flies(default_dynamic):
+    r = default_dynamic.resim
+    assert r["reached_end"]
+    assert abs(r["final_dV_rel"]) <= 0.005
+    assert abs(r["final_dgamma_deg"]) <= 0.1
+    assert abs(r["final_dh_m"]) <= 100.0
+    # Mass follows the staging schedule exactly.
+    assert abs(r["final_dm_kg"]) <= 1e-3
+
+
+def test_trajectory_is_continuous_flight(default_dynamic):
+    tr = default_dynamic.trajectory
+    assert np.all(np.diff(tr["t"]) > 0)
+    assert np.all(np.diff(tr["m"]) <= 1e-9)
+    t1 = default_dynamic.problem.vehicle.t1
+    k = np.searchsorted(tr["t"], t1)
+    drop = tr["m"][k - 1] - tr["m"][k + 1]
+    assert drop > default_dynamic.problem.vehicle.stages[0].inert_mass

@@ -9,7 +9,7 @@ from numba import njit, prange
 from .constants import NUMBA_OPTS
 from .layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T,
                      S_V)
-from .params import P_DROP1, P_DTMAX, P_T1, P_T2
+from .params import P_DROP1, P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_R0, P_T1, P_T2
 from .physics import eom_saturated
 
 PAR_OPTS = dict(NUMBA_OPTS, parallel=True)
@@ -61,7 +61,9 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
     dropped) and t2. rec: (N, 8) array or (0, 8); rows t, V, gamma, m, r, beta, alpha used, q at each step.
     Returns (status, t, V, g, m, r, b, max |q alpha|, alpha used at the start, steps, saturated throughout).
     """
-    t1, t2, dtmax = P[P_T1], P[P_T2], P[P_DTMAX]
+    t1, t2 = P[P_T1], P[P_T2]
+    # Above the sensible atmosphere the flight is smooth (thrust and gravity): longer steps keep RK4 accurate.
+    dtmax = P[P_DTMAX_HIGH] if r - P[P_R0] > P[P_H_HIGH] else P[P_DTMAX]
     qa_max = 0.0
     a0 = math.nan
     nrec = rec.shape[0]

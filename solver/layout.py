@@ -26,6 +26,7 @@ C_PRUNED_TRIM = 4      # enforce_trim: |alpha_trim| > alpha_max
 C_PRUNED_CLIMB = 5     # dynamic: the arc cannot reach the next layer (descends or V collapses)
 C_PRUNED_BIN = 6       # dynamic: lost to a better label in its bin
 C_DUPLICATE = 7        # dynamic: not flown, same flight as a less extreme saturated control
-NC = 8
+C_PRUNED_DV = 8        # dynamic: even the ideal rocket equation cannot reach V_f from this label
+NC = 9
 COUNTER_NAMES = ("evaluated", "feasible", "pruned_q_alpha", "pruned_stall", "pruned_trim", "pruned_climb",
-                 "pruned_bin", "duplicate")
+                 "pruned_bin", "duplicate", "pruned_delta_v")

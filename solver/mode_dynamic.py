@@ -13,9 +13,9 @@ import numpy as np
 
 from .grid import layer_radii
 from .kernels_dynamic import ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, dynamic_arcs, fly_arc
-from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_BETA, S_CTRL,
+from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_DV, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_BETA, S_CTRL,
                      S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
-from .params import P_T2, fast_atmosphere, pack
+from .params import P_T1, P_T2, fast_atmosphere, pack
 from .problem import Problem
 from .sweep import Layer
 
@@ -84,7 +84,9 @@ class DynamicModel:
         status = np.empty(na, np.int64)
         dynamic_arcs(prev.state, nprev, self.controls, self.order, self.radii[j], cand, status, self.P,
                      *self.arc_tables)
-        ok = status == ARC_LANDED
+        landed = status == ARC_LANDED
+        ok = landed.copy()
+        ok[landed] = self.can_reach_orbit_speed(cand[landed])
         key = self.arc_key(prev.p, cand, ok, nc)
         best = self.bin_winners(cand, ok, key)
         cap = self.problem.dynamic.max_labels
@@ -93,11 +95,30 @@ class DynamicModel:
         dup = int(np.sum(status == ARC_DUPLICATE))
         counters[C_EVALUATED] += na - dup
         counters[C_DUPLICATE] += dup
-        counters[C_FEASIBLE] += int(ok.sum())
+        counters[C_FEASIBLE] += int(landed.sum())
         counters[C_PRUNED_CLIMB] += int(np.sum((status == ARC_DESCENDS) | (status == ARC_TOO_LONG)))
         counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
+        counters[C_PRUNED_DV] += int(landed.sum() - ok.sum())
         counters[C_PRUNED_BIN] += int(ok.sum()) - best.size
         return Layer(p=key[best].copy(), parent=(best // nc).astype(np.int64), state=cand[best])
+
+    def can_reach_orbit_speed(self, cand: np.ndarray) -> np.ndarray:
+        """False where even the ideal rocket equation (vacuum Isp, no losses) cannot reach V_f (1 - tol_V).
+
+        Climbing arcs only lose speed to gravity, drag and steering, so this bound never prunes a label
+        that could still make orbit.
+        """
+        v, mi = self.problem.vehicle, self.problem.mission
+        s1, s2 = v.stages
+        t, m, V = cand[:, S_T], cand[:, S_M], cand[:, S_V]
+        m_bo2 = v.upper_mass + s2.inert_mass
+        c1, c2 = s1.vacuum_isp * mi.g0, s2.vacuum_isp * mi.g0
+        t1 = self.P[P_T1]
+        left1 = np.clip(s1.mass_flow * (t1 - t), 0.0, None)
+        m2 = np.where(t < t1, m - left1 - s1.inert_mass, m)
+        dv = c1 * np.log(m / np.maximum(m - left1, 1e-9)) + c2 * np.log(np.maximum(m2, m_bo2) / m_bo2)
+        tol = self.problem.options.speed_tolerance or 0.0
+        return ~(V + dv < mi.v_f * (1.0 - tol))
 
     def bin_winners(self, cand: np.ndarray, ok: np.ndarray, key: np.ndarray) -> np.ndarray:
         """Arc indices of the smallest key in each (gamma, V) bin, ties to the lower index, ordered by bin."""

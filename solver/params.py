@@ -40,7 +40,9 @@ P_THRUST_SCALE = 28  # 1.0 normally; 0.0 switches thrust off (coast tests)
 P_M_BURNOUT2 = 29  # kg, mass at stage-2 burnout (upper mass + stage-2 inert)
 P_FA_H0 = 30      # m, first altitude of the fast atmosphere table
 P_FA_DH = 31      # m, its spacing
-N_PARAMS = 32
+P_DTMAX_HIGH = 32  # s, dynamic-mode RK4 step above P_H_HIGH
+P_H_HIGH = 33     # m, altitude above which the long step applies
+N_PARAMS = 34
 
 FAST_ATM_H0_M = -1000.0       # m
 FAST_ATM_DH_M = 25.0          # m; log-linear interpolation error ~2e-6 relative (scale height >= 6 km)
@@ -85,6 +87,8 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     P[P_WT], P[P_WV], P[P_WG] = w.W_t, w.W_V, w.W_gamma
     P[P_TRIM] = 1.0 if problem.options.enforce_trim else 0.0
     P[P_DTMAX] = problem.dynamic.dt_max
+    P[P_DTMAX_HIGH] = problem.dynamic.dt_max_high
+    P[P_H_HIGH] = problem.dynamic.high_altitude
     P[P_AERO_SCALE] = 1.0
     P[P_THRUST_SCALE] = 1.0
     P[P_M_BURNOUT2] = v.upper_mass + s2.inert_mass

@@ -298,7 +298,9 @@ class DynamicSettings:
     control_span: float = 20.0 * DEG    #: rad, the controls span [-span, +span], denser near 0
     gamma_bins: int = 256               #: flight-path-angle bins, fine near 0 and 90 deg
     speed_bin: float = 45.0             #: m/s, speed bin width
-    dt_max: float = 0.5                 #: s, largest RK4 step
+    dt_max: float = 0.5                 #: s, largest RK4 step in the atmosphere
+    dt_max_high: float = 2.0            #: s, largest RK4 step above high_altitude (smooth, drag-free flight)
+    high_altitude: float = 100e3        #: m
     max_labels: int = 60000             #: cap on labels kept per layer
 
     def __post_init__(self):
@@ -310,6 +312,8 @@ class DynamicSettings:
         _num("dynamic.gamma_bins", self.gamma_bins, 1, 10_000_000, integer=True)
         _num("dynamic.speed_bin", self.speed_bin, 1e-6, 1e4)
         _num("dynamic.dt_max", self.dt_max, 1e-3, 100)
+        _num("dynamic.dt_max_high", self.dt_max_high, 1e-3, 100)
+        _num("dynamic.high_altitude", self.high_altitude, 0, 1e7)
         _num("dynamic.max_labels", self.max_labels, 1, 10_000_000, integer=True)
 
 

@@ -1,0 +1,408 @@
+"""The browser explorer: a viser server wiring GUI controls -> one solve worker -> the 3D scene and panels.
+
+`run(args)` serves it from the command line; tests use `ExplorerApp` in-process (port 0 picks a free port).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+from datetime import datetime
+from pathlib import Path
+
+import viser
+
+from solver import Problem, ProblemError, solve
+from solver.layout import S_BETA, S_R
+
+from .controls import INTERACTIVE, PAPER_GRID, Controls, describe
+from .panels import Panels
+from .scene import DEFAULT_EXAGGERATION, LabelField, SceneView, n_layers
+
+# None: open on the mode explorer.cli.problem_from_args gives (the vehicle file's). Set "dynamic" to open on it.
+DEFAULT_MODE: str | None = None
+LARGE_GRID_ARCS = 50e6          # warn before solving a grid with more arcs than this
+PUSH_INTERVAL_S = 0.1           # s, at most ~10 scene pushes a second while labels stream in
+GOOD = ("optimal", "tolerance_not_met")
+CAMERA_NEAR_M, CAMERA_FAR_M = 1e4, 1e8   # m; a 10 km near plane keeps depth precision at Earth scale
+
+
+class PortInUse(OSError):
+    pass
+
+
+def estimate_arcs(problem: Problem) -> int | None:
+    """Arcs a paper-mode solve evaluates: node i of a layer is fed by min(i + 1, K) nodes. None if unknown.
+
+    A dynamic-mode solve's arcs depend on how many bins fill up, which is not known before it runs.
+    """
+    g = problem.grid
+    if problem.options.mode != "paper":
+        return None
+    K = min(g.K, g.m)
+    return (g.n - 1) * (K * g.m - K * (K - 1) // 2)
+
+
+def solve_robust(problem: Problem, on_layer=None, cancel=None):
+    """solve(); if it raises anywhere but in the model (e.g. the re-simulation), solve again without it.
+
+    The re-simulation is a check on the result, not the result: one failing must not hide the trajectory.
+    """
+    try:
+        return solve(problem, on_layer=on_layer, cancel=cancel)
+    except (ImportError, ProblemError):
+        raise
+    except Exception as e:   # noqa: BLE001
+        if not problem.options.resimulate:
+            raise
+        print(f"explorer: solve raised {type(e).__name__}: {e}; solving again without the re-simulation",
+              file=sys.stderr)
+        sol = solve(problem.replace(options={"resimulate": False}), cancel=cancel)
+        why = f"re-simulation failed ({type(e).__name__}: {e})"
+        return dataclasses.replace(sol, problem=problem, resim={"status": why})
+
+
+def port_is_free(host: str, port: int) -> bool:
+    if port == 0:
+        return True
+    fam = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(fam, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # as the server will: ignore TIME_WAIT
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+class ExplorerApp:
+    """One viser server (shared by every tab), one worker, one scene."""
+
+    def __init__(self, problem: Problem, host: str = "127.0.0.1", port: int = 8080, out: str | Path = "out"):
+        self.start_problem = problem
+        self.host, self.port, self.out = host, port, Path(out)
+        self.server: viser.ViserServer | None = None
+        self.last_requested: Problem | None = None   #: the newest problem handed to the worker
+        self.last_request_id = 0
+        self.last_solution = None                    #: the newest result delivered (any status)
+        self.shown_solution = None                   #: the last good result: the trajectory on screen
+        self._field: LabelField | None = None
+        self.active_request = None                   #: the request the worker is solving or last solved
+        self._last_push = 0.0
+        self._lock = threading.Lock()
+
+    # ------------------------------------------------------------------ lifecycle
+    def start(self) -> "ExplorerApp":
+        if not port_is_free(self.host, self.port):
+            raise PortInUse(f"port {self.port} on {self.host} is already in use (another explorer?); "
+                            f"pass --port N, or --port 0 for a free one")
+        server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
+        if self.port and server.get_port() != self.port:   # lost a race for the port: viser moved on
+            server.stop()
+            raise PortInUse(f"port {self.port} on {self.host} is already in use; pass --port N")
+        self.server = server
+        gui = server.gui
+        gui.configure_theme(dark_mode=True, control_width="large", show_share_button=False)
+        gui.set_panel_label("Ascent network explorer")
+        self.scene = SceneView(server, self.start_problem)
+        self.panels = Panels(gui)
+        self.controls = c = Controls(gui, self.start_problem)
+        with gui.add_folder("Solve"):
+            self.panels.build_status()
+            c.build_solve()
+        with gui.add_folder("Summary"):
+            self.panels.build_summary()
+            c.build_output()
+            self.panels.build_paths()
+        with gui.add_folder("Display"):
+            c.build_display(DEFAULT_EXAGGERATION, self.scene.point_size / 1e3)
+            self.panels.build_legend()
+        c.build_problem()
+        self.panels.build_plots()
+        self._wire()
+        self._camera_defaults()
+        from .worker import SolveWorker
+        self.worker = SolveWorker(solve_robust, on_start=self._on_start, on_layer=self._on_layer,
+                                  on_done=self._on_done)
+        self.worker.start()
+        self.request_solve(debounce=False)
+        return self
+
+    @property
+    def url(self) -> str:
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        return f"http://{host}:{self.server.get_port()}"
+
+    def stop(self) -> None:
+        if getattr(self, "worker", None) is not None:
+            self.worker.stop()
+        if self.server is not None:
+            self.server.stop()
+
+    def wait_idle(self, timeout: float | None = None) -> bool:
+        """Block until no solve is queued or running (and its result is on screen)."""
+        return self.worker.wait_idle(timeout)
+
+    # ------------------------------------------------------------------ requests
+    def request_solve(self, problem: Problem | None = None, *, debounce: bool = False, client=None):
+        """Queue a solve of `problem` (default: the GUI's values). Returns the request, or None if invalid."""
+        if problem is None:
+            try:
+                problem = self.controls.problem()
+            except ProblemError as e:
+                self.panels.set_status(f"**invalid input**: {e}")
+                self.notify("Invalid value", str(e), client=client, color="red")
+                return None
+        with self._lock:
+            self.last_requested = problem
+            req = self.worker.submit(problem, debounce=debounce)
+            self.last_request_id = req.id
+        return req
+
+    def _on_input(self, event) -> None:
+        if self.controls.auto.value:
+            self.request_solve(debounce=True, client=event.client)
+        else:
+            self.panels.set_status("changes not solved yet: press **Solve** (auto re-solve is off)")
+
+    def _wire(self) -> None:
+        c, s = self.controls, self.scene
+        c.on_change(self._on_input)
+        c.solve_btn.on_click(lambda e: self.request_solve(debounce=False, client=e.client))
+        c.cancel_btn.on_click(self._on_cancel)
+        c.preset_fast.on_click(lambda e: self._preset(e, INTERACTIVE["paper"]["grid"]))
+        c.preset_paper.on_click(lambda e: self._preset(e, PAPER_GRID))
+        c.vehicle.on_update(self._on_vehicle)
+        c.exaggeration.on_update(lambda e: s.set_exaggeration(e.target.value))
+        c.point_size.on_update(lambda e: s.set_point_size(1e3 * e.target.value))
+        c.show_nodes.on_update(lambda e: s.set_nodes_visible(e.target.value))
+        c.show_resim.on_update(self._on_resim_toggle)
+        c.save_btn.on_click(self._on_save)
+        c.record_btn.on_click(self._on_record)
+        self.server.on_client_connect(self._on_connect)
+
+    def _preset(self, event, grid: dict) -> None:
+        self.controls.set_grid(**grid)
+        self._on_input(event)
+
+    def _on_cancel(self, event) -> None:
+        if not self.worker.cancel():
+            self.notify("Nothing to cancel", "no solve is running", client=event.client)
+
+    def _on_vehicle(self, event) -> None:
+        try:
+            base = self.controls.base_problem()
+        except ProblemError as e:
+            self.notify("Vehicle file rejected", str(e), client=event.client, color="red")
+            return
+        self.controls.load_vehicle_values(base)
+        self._on_input(event)
+
+    def _on_resim_toggle(self, event) -> None:
+        self.scene.set_resim_visible(event.target.value)
+        if self.shown_solution is not None:
+            self.panels.set_plots(self.shown_solution, event.target.value)
+
+    # ------------------------------------------------------------------ worker hooks (worker thread)
+    def _on_start(self, req) -> None:
+        prob = req.problem
+        self.active_request = req
+        self._field = LabelField(prob)
+        self.scene.set_problem(prob)
+        lo, hi = self.scene.show_field(self._field, positions=True)
+        self.panels.set_legend(lo, hi, prob.options.mode)
+        self.panels.set_field_note(self._field)
+        self.panels.set_status(f"solving #{req.id}: {describe(prob)} ...")
+        self.panels.set_progress(0.0, running=True)
+        arcs = estimate_arcs(prob)
+        if arcs is not None and arcs > LARGE_GRID_ARCS:
+            text = f"large grid: {arcs / 1e6:,.0f} M arcs (m x K x (n - 1), less the edges); this solve takes a while"
+            self.panels.set_warning(text)
+            self.notify("Large grid", text, color="yellow")
+        else:
+            self.panels.set_warning(None)
+        self._last_push = time.monotonic()
+
+    def _on_layer(self, req, j, p, reached, state) -> None:
+        f = self._field
+        f.add_layer(j, p, reached, state[:, S_R], state[:, S_BETA])
+        now = time.monotonic()
+        if now - self._last_push >= PUSH_INTERVAL_S:
+            self._last_push = now
+            lo, hi = self.scene.show_field(positions=not f.fixed)
+            self.panels.set_legend(lo, hi, req.problem.options.mode)
+            self.panels.set_progress(j / max(f.n - 1, 1), running=True)
+
+    def _on_done(self, req, sol, err) -> None:
+        if err is not None:
+            self._show_error(req, err)
+            return
+        self.last_solution = sol
+        good = sol.status in GOOD
+        field = LabelField.from_solution(sol)
+        lo, hi = self.scene.show_field(field, positions=True)
+        self.panels.set_legend(lo, hi, sol.problem.options.mode)
+        self.panels.set_field_note(field)
+        s = sol.summary
+        head = f"**{sol.status}** (solve #{req.id}, {s.get('total_time_s', math.nan):.2f} s)"
+        if good:
+            first = self.shown_solution is None
+            self.shown_solution = sol
+            self.scene.show_trajectory(sol.trajectory, sol.resim.get("flight"), good=True)
+            if first:   # now the flight's extent is known: frame it (and make Reset View return here)
+                self._camera_defaults()
+                for cl in list(self.server.get_clients().values()):
+                    try:
+                        self._aim(cl)
+                    except Exception:   # noqa: BLE001 -- the tab may have just closed
+                        pass
+            self.panels.set_summary(sol)
+            self.panels.set_plots(sol, self.controls.show_resim.value)
+            self.panels.set_status(head)
+        else:
+            self.scene.set_stale(True)
+            if self.shown_solution is not None:
+                self.panels.set_summary(self.shown_solution, stale=True)
+            self.panels.set_status(f"{head}: {sol.message}. The grey trajectory is the last good one.")
+        self.panels.set_progress(1.0 if sol.status != "cancelled" else s.get("layers_done", 0) / n_layers(sol.problem),
+                                 running=False)
+
+    def _show_error(self, req, err) -> None:
+        if isinstance(err, ImportError):
+            title, text = "Mode not available", (f"the {req.problem.options.mode} mode cannot be loaded yet "
+                                                 f"({type(err).__name__}: {err})")
+        elif isinstance(err, ProblemError):
+            title, text = "Invalid value", str(err)
+        else:
+            title, text = "Solve failed", f"{type(err).__name__}: {err}"
+            traceback.print_exception(err)
+        self.scene.set_stale(True)
+        self.panels.set_progress(0.0, running=False)
+        self.panels.set_status(f"**error** (solve #{req.id}): {text}. The grey trajectory is the last good one.")
+        self.notify(title, text, color="red")
+
+    # ------------------------------------------------------------------ output buttons
+    def _stem(self) -> str:
+        return "solution-" + datetime.now().strftime("%Y%m%d-%H%M%S")
+
+    def _on_save(self, event) -> None:
+        sol = self.last_solution
+        if sol is None:
+            self.notify("Nothing to save", "no solve has finished yet", client=event.client)
+            return
+        try:
+            paths = sol.save(self.out, stem=self._stem())
+        except OSError as e:
+            self.notify("Save failed", str(e), client=event.client, color="red")
+            return
+        lines = [f"saved {k.upper()}: `{p}`" for k, p in paths.items()]
+        self.panels.set_paths(lines)
+        self.notify("Result saved", ", ".join(str(p) for p in paths.values()), client=event.client, color="green")
+
+    def _on_record(self, event) -> None:
+        sol = self.last_solution
+        if sol is None:
+            self.notify("Nothing to record", "no solve has finished yet", client=event.client)
+            return
+        try:
+            from .recording import record_solution   # written by another engineer; may not exist yet
+        except ImportError as e:
+            self.notify("Rerun recording not available", f"{type(e).__name__}: {e}", client=event.client,
+                        color="red")
+            return
+        try:
+            path = record_solution(sol, self.out / f"{self._stem()}.rrd")
+        except Exception as e:   # noqa: BLE001 -- a recorder failure must not take the server down
+            self.notify("Recording failed", f"{type(e).__name__}: {e}", client=event.client, color="red")
+            return
+        self.panels.set_paths([f"recorded RRD: `{path}`"])
+        self.notify("Recording written", str(path), client=event.client, color="green")
+
+    # ------------------------------------------------------------------ clients
+    def notify(self, title: str, body: str, *, client=None, color=None) -> None:
+        """A notification to one client, or to every connected tab."""
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        for cl in clients:
+            try:
+                cl.add_notification(title, body, auto_close_seconds=8.0, color=color)
+            except Exception:   # noqa: BLE001 -- the tab may have just closed
+                pass
+
+    def _camera_defaults(self) -> None:
+        pos, look, up = self.scene.camera_pose()
+        self.server.scene.set_up_direction(tuple(up))
+        ic = self.server.initial_camera
+        ic.near, ic.far, ic.fov = CAMERA_NEAR_M, CAMERA_FAR_M, math.radians(45)
+        ic.position, ic.look_at, ic.up = tuple(pos), tuple(look), tuple(up)
+
+    def _on_connect(self, client) -> None:
+        try:
+            with client.atomic():
+                cam = client.camera
+                cam.max_orbit_distance = 10 * CAMERA_FAR_M   # viser's 1e4 default is 10 km here
+                cam.min_orbit_distance = 2 * CAMERA_NEAR_M
+                cam.near, cam.far = CAMERA_NEAR_M, CAMERA_FAR_M
+                cam.fov = math.radians(45)
+            self._aim(client)
+        except Exception:   # noqa: BLE001 -- a client gone mid-connect must not matter
+            pass
+
+    def _aim(self, client) -> None:
+        pos, look, up = self.scene.camera_pose()
+        with client.atomic():
+            client.camera.up_direction = tuple(up)
+            client.camera.position = tuple(pos)
+            client.camera.look_at = tuple(look)
+
+
+def start_problem(args) -> Problem:
+    """The explorer's first problem: problem_from_args, with the interactive settings of its mode for every
+    network size the command line left open (the vehicle file's defaults are the slow paper-scale ones)."""
+    from .cli import problem_from_args
+    prob = problem_from_args(args)
+    if DEFAULT_MODE is not None and getattr(args, "mode", None) is None:
+        prob = prob.replace(options={"mode": DEFAULT_MODE})
+    sections = {}
+    for sec, values in INTERACTIVE[prob.options.mode].items():
+        have = {f.name for f in dataclasses.fields(getattr(prob, sec))}
+        vals = {k: v for k, v in values.items() if k in have and getattr(args, FLAGS.get(k, k), None) is None}
+        if sec == "grid" and "K" in vals:
+            vals["K"] = min(vals["K"], vals.get("m", prob.grid.m))
+        if vals:
+            sections[sec] = vals
+    return prob.replace(**sections) if sections else prob
+
+
+# Problem field -> the explore flag that sets it (a flag given on the command line wins).
+FLAGS = {"m": "m", "n": "n", "K": "K", "layers": "n", "gamma_bins": "gamma_bins", "n_controls": "controls",
+         "speed_bin": "speed_bin", "altitude_spacing": "spacing"}
+
+
+def run(args) -> int:
+    """Serve the explorer until Ctrl+C. Returns the exit code."""
+    problem = start_problem(args)
+    app = ExplorerApp(problem, host=args.host, port=args.port, out=args.out)
+    try:
+        app.start()
+    except PortInUse as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    print(f"explorer: {app.url}  ({describe(problem)}; results go to {app.out}/; Ctrl+C to stop)", flush=True)
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"note: bound to {args.host}, so other machines can reach it", flush=True)
+    stop = threading.Event()
+    if threading.current_thread() is threading.main_thread():   # a service manager's TERM stops it cleanly
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.stop()
+    return 0

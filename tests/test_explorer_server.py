@@ -1,0 +1,290 @@
+"""The explorer server in-process on a free port: scene and GUI exist, solves reach the scene, latest wins."""
+from __future__ import annotations
+
+import math
+import random
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from explorer import app as app_mod
+from explorer.app import ExplorerApp, estimate_arcs, run, start_problem
+from explorer.cli import build_parser
+from explorer.scene import POINT_BUDGET, LabelField, Plane
+from explorer.worker import SolveWorker
+from solver import default_problem
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = ["--mode", "paper", "--m", "200", "--n", "30", "--K", "30"]
+
+
+def args_for(tmp_path, *extra):
+    return build_parser().parse_args(["explore", "--port", "0", "--out", str(tmp_path), *extra])
+
+
+@pytest.fixture
+def app(tmp_path):
+    a = ExplorerApp(start_problem(args_for(tmp_path, *SMALL)), port=0, out=tmp_path).start()
+    assert a.wait_idle(120), "the first solve did not finish"
+    yield a
+    a.stop()
+
+
+def responsive(a: ExplorerApp) -> bool:
+    with urllib.request.urlopen(a.url, timeout=5) as r:
+        return r.status == 200
+
+
+def drawn(a: ExplorerApp, sol) -> bool:
+    """Whether the trajectory handle shows `sol`'s trajectory."""
+    tr, sc = sol.trajectory, a.scene
+    xyz = sc.plane.xyz(sol.problem.mission.R0 + np.asarray(tr["h"]), tr["beta"], sc.k)
+    pts = sc.traj_line.points
+    return pts.shape == (len(xyz) - 1, 2, 3) and np.allclose(pts[:, 0], xyz[:-1]) and np.allclose(pts[-1, 1], xyz[-1])
+
+
+def press(button) -> None:
+    """A programmatic click (the handlers get an event without a client)."""
+    button.value = True
+
+
+def test_scene_and_gui_exist_and_a_solve_draws_the_trajectory(app):
+    sc, c, sol = app.scene, app.controls, app.last_solution
+    assert sol is not None and sol.status in ("optimal", "tolerance_not_met")
+    for h in (sc.earth, sc.labels, sc.orbit, sc.track, sc.site, sc.traj_line, sc.goal, sc.staging):
+        assert h is not None
+    for h in (c.w_t, c.w_v, c.w_g, c.m, c.n, c.K, c.mode, c.t0, c.qa_max, c.tol_v, c.vehicle, c.exaggeration,
+              c.solve_btn, c.cancel_btn, c.save_btn, c.record_btn, app.panels.progress):
+        assert h is not None
+    n_pts = len(sol.trajectory["t"])
+    assert sc.traj_line.visible and sc.traj_line.points.shape == (n_pts - 1, 2, 3)
+    assert sc.labels.points.dtype == np.float32   # float16 is kilometres off at Earth scale
+    assert app.panels.progress.value == pytest.approx(100.0)
+    assert "flight time" in app.panels.summary.content
+    # The displayed end point is the solution's final state, at the shown exaggeration.
+    R0 = sol.problem.mission.R0
+    r_end = np.linalg.norm(sc.traj_line.points[-1, 1].astype(float))
+    assert r_end == pytest.approx(R0 + sc.k * sol.trajectory["h"][-1], rel=1e-5)
+
+
+def test_slider_change_resolves_and_updates_trajectory(app):
+    before = app.scene.traj_line.points.copy()
+    first = app.last_solution
+    app.controls.w_t.value = 0.9
+    app.controls.w_v.value = 0.05
+    assert app.wait_idle(60)
+    sol = app.last_solution
+    assert sol is not first and sol.problem is app.last_requested
+    assert sol.problem.weights.W_t == pytest.approx(0.9 / (0.9 + 0.05 + first.problem.weights.W_gamma))
+    assert f"solve #{app.last_request_id}" in app.panels.status.content
+    assert drawn(app, sol)
+    assert not drawn(app, first) or np.array_equal(before, app.scene.traj_line.points)
+
+
+def test_bad_value_is_rejected_with_a_message(app):
+    req = app.last_requested
+    app.controls.K.value = 500          # K > m = 200: ProblemError
+    assert app.last_requested is req    # nothing was queued
+    assert "invalid input" in app.panels.status.content and "grid.K" in app.panels.status.content
+    app.controls.K.value = 20
+    assert app.wait_idle(60) and app.last_solution.problem.grid.K == 20
+    assert responsive(app)
+
+
+def test_fifty_random_slider_changes_latest_wins(app):
+    rng = random.Random(4)
+    c = app.controls
+    sliders = [(c.w_t, 0.0, 1.0), (c.w_v, 0.05, 1.0), (c.w_g, 0.05, 1.0), (c.t0, 0.0, 20.0), (c.K, 5, 30)]
+    done_before = app.worker.completed
+    t0 = time.monotonic()
+    gaps = np.array([rng.uniform(0.0, 1.0) for _ in range(50)])
+    gaps *= 4.5 / gaps.sum()                  # 50 changes spread over 4.5 s, some in quick bursts
+    for gap in gaps:
+        h, lo, hi = rng.choice(sliders)
+        v = rng.uniform(lo, hi)
+        h.value = int(round(v)) if isinstance(h.value, int) else round(v, 2)
+        time.sleep(gap)
+    assert time.monotonic() - t0 < 5.5
+    assert responsive(app)                    # the server answered while solves were being replaced
+    assert app.wait_idle(60)
+    sol = app.last_solution
+    assert sol.problem is app.last_requested  # the newest request's result is the one on screen
+    assert sol.problem.to_dict() == c.problem().to_dict()
+    assert f"solve #{app.last_request_id}" in app.panels.status.content
+    if sol.status in ("optimal", "tolerance_not_met"):
+        assert app.shown_solution is sol and drawn(app, sol)
+    else:                                     # e.g. infeasible: said so, and the last good one stays, grey
+        assert sol.status in app.panels.status.content and app.shown_solution is not sol
+    assert app.worker.completed - done_before < 50    # debounced and superseded requests never reached the screen
+
+
+def test_cancel_keeps_last_good_trajectory_grey(app):
+    good = app.shown_solution
+    app.controls.set_grid(m=2000, n=100, K=300)      # ~55 M arcs: warns, and takes long enough to cancel
+    req = app.request_solve()
+    t_end = time.monotonic() + 30
+    while app.active_request is not req or app._field.layers_done < 3:
+        assert time.monotonic() < t_end
+        time.sleep(0.01)
+    assert app.panels.warning.visible and "M arcs" in app.panels.warning.content
+    press(app.controls.cancel_btn)
+    assert app.wait_idle(60)
+    assert app.last_solution.status == "cancelled"
+    assert app.shown_solution is good
+    assert "cancelled" in app.panels.status.content
+    assert tuple(app.scene.traj_line.colors.reshape(-1)[:3]) == (150, 150, 150)   # greyed, still drawn
+    assert app.scene.traj_line.visible
+
+
+def test_missing_mode_is_a_notification_not_a_crash(app, monkeypatch):
+    real = app_mod.solve
+
+    def fake(problem, on_layer=None, cancel=None):
+        if problem.options.mode == "dynamic":
+            raise ModuleNotFoundError("No module named 'solver.mode_dynamic'")
+        return real(problem, on_layer=on_layer, cancel=cancel)
+    monkeypatch.setattr(app_mod, "solve", fake)
+    good = app.shown_solution
+    app.controls.mode.value = "dynamic"
+    assert app.wait_idle(60)
+    assert "error" in app.panels.status.content and "mode_dynamic" in app.panels.status.content
+    assert app.shown_solution is good and app.scene.traj_line.visible
+    app.controls.mode.value = "paper"
+    assert app.wait_idle(60) and app.last_solution.problem.options.mode == "paper"
+
+
+def test_exaggeration_scales_display_only(app):
+    sol = app.last_solution
+    h_f = sol.problem.target_altitude
+    R0 = sol.problem.mission.R0
+    for k in (1.0, 20.0):
+        app.controls.exaggeration.value = k
+        r_orbit = np.linalg.norm(app.scene.orbit.points[0, 0].astype(float))
+        assert r_orbit == pytest.approx(R0 + k * h_f, rel=1e-6)
+        r_goal = np.linalg.norm(app.scene.traj_line.points[-1, 1].astype(float))
+        assert r_goal == pytest.approx(R0 + k * sol.trajectory["h"][-1], rel=1e-5)
+    assert app.last_solution is sol     # no re-solve
+
+
+def test_save_and_record(app, tmp_path):
+    press(app.controls.save_btn)
+    saved = sorted(tmp_path.glob("solution-*"))
+    assert {p.suffix for p in saved} >= {".json", ".npz", ".csv"}
+    assert str(saved[0].parent) in app.panels.paths.content
+    press(app.controls.record_btn)
+    try:
+        import explorer.recording  # noqa: F401
+    except ImportError:
+        assert responsive(app)        # a notification, not a crash
+        return
+    rrd = list(tmp_path.glob("solution-*.rrd"))
+    assert rrd and rrd[0].stat().st_size > 0 and str(rrd[0]) in app.panels.paths.content
+
+
+def test_resim_overlay_toggle(app):
+    sol = app.shown_solution
+    app.controls.show_resim.value = True
+    has_flight = len(sol.resim.get("flight", {}).get("t", ())) >= 2
+    assert app.scene.resim_line.visible == has_flight
+    n_series = len(app.panels.plots["h"].series)
+    assert n_series == (3 if has_flight else 2)
+    app.controls.show_resim.value = False
+    assert not app.scene.resim_line.visible and len(app.panels.plots["h"].series) == 2
+
+
+# ---------------------------------------------------------------------------------------------- units
+def test_busy_port_gives_a_clear_message(tmp_path, capsys):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        args = build_parser().parse_args(["explore", "--port", str(port), "--out", str(tmp_path), *SMALL])
+        assert run(args) == 1
+        err = capsys.readouterr().err
+        assert f"port {port}" in err and "in use" in err and "Traceback" not in err
+        p = subprocess.run([sys.executable, "launch.py", "--port", str(port)], cwd=ROOT, capture_output=True,
+                           text=True, timeout=120)
+        assert p.returncode == 1 and "in use" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_worker_latest_wins_and_cancels():
+    started, done = [], []
+
+    def slow_solve(problem, on_layer, cancel):
+        for j in range(50):
+            if cancel.is_set():
+                return ("cancelled", problem)
+            time.sleep(0.01)
+        return ("done", problem)
+    w = SolveWorker(slow_solve, on_start=lambda r: started.append(r.problem),
+                    on_done=lambda r, s, e: done.append(s), debounce_s=0.05)
+    w.start()
+    try:
+        for i in range(20):
+            w.submit(i)
+            time.sleep(0.03)
+        assert w.wait_idle(10)
+        assert done == [("done", 19)]            # superseded results were dropped
+        assert len(started) < 20                 # debounced requests never started
+        w.submit("x", debounce=False)
+        time.sleep(0.1)
+        assert w.cancel()
+        assert w.wait_idle(10) and done[-1] == ("cancelled", "x")
+    finally:
+        w.stop()
+
+
+def test_worker_survives_solver_exceptions():
+    out = []
+
+    def bad(problem, on_layer, cancel):
+        if problem == "bad":
+            raise RuntimeError("boom")
+    w = SolveWorker(bad, on_done=lambda r, s, e: out.append((r.problem, type(e).__name__ if e else None)),
+                    debounce_s=0.0)
+    w.start()
+    try:
+        w.submit("bad")
+        assert w.wait_idle(5)
+        w.submit("good")
+        assert w.wait_idle(5)
+        assert out == [("bad", "RuntimeError"), ("good", None)]
+    finally:
+        w.stop()
+
+
+def test_plane_geometry():
+    mi = default_problem().mission
+    pl = Plane.from_mission(mi)
+    assert np.linalg.norm(pl.site) == pytest.approx(1) and np.linalg.norm(pl.down) == pytest.approx(1)
+    assert pl.site @ pl.down == pytest.approx(0, abs=1e-12)
+    assert math.degrees(math.asin(pl.site[2])) == pytest.approx(math.degrees(mi.latitude))
+    if mi.azimuth == pytest.approx(math.pi / 2):   # due east: downrange is horizontal, no north component
+        assert pl.down[2] == pytest.approx(0, abs=1e-12)
+    p = pl.xyz([mi.R0 + 1e5], [0.0], k=10.0)[0]
+    assert p.dtype == np.float32
+    assert np.linalg.norm(p.astype(float)) == pytest.approx(mi.R0 + 1e6, rel=1e-6)
+
+
+def test_paper_grid_is_decimated_and_warned():
+    prob = default_problem(options={"mode": "paper"}, grid=dict(m=4000, n=200, K=300))
+    f = LabelField(prob)
+    assert f.total == 800_000 and f.shown <= POINT_BUDGET and f.stride == 4
+    assert estimate_arcs(prob) > 150e6
+    assert estimate_arcs(default_problem(options={"mode": "paper"}, grid=dict(m=600, n=60, K=60))) < 5e6
+
+
+def test_start_problem_uses_an_interactive_grid_unless_flags_say_otherwise(tmp_path):
+    p = start_problem(args_for(tmp_path, "--mode", "paper"))
+    assert (p.grid.m, p.grid.n, p.grid.K) == (600, 60, 60)
+    p = start_problem(args_for(tmp_path, "--mode", "paper", "--m", "40"))
+    assert (p.grid.m, p.grid.K) == (40, 40)
+    p = start_problem(args_for(tmp_path, "--mode", "paper", "--m", "4000", "--n", "200", "--K", "300"))
+    assert (p.grid.m, p.grid.n, p.grid.K) == (4000, 200, 300)

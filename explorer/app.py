@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import signal
 import socket
 import sys
@@ -15,6 +16,7 @@ import traceback
 from datetime import datetime
 from pathlib import Path
 
+import numba
 import viser
 
 from solver import Problem, ProblemError, solve
@@ -30,6 +32,10 @@ LARGE_GRID_ARCS = 50e6          # warn before solving a grid with more arcs than
 PUSH_INTERVAL_S = 0.1           # s, at most ~10 scene pushes a second while labels stream in
 GOOD = ("optimal", "tolerance_not_met")
 CAMERA_NEAR_M, CAMERA_FAR_M = 1e4, 1e8   # m; a 10 km near plane keeps depth precision at Earth scale
+# Numba threads for the explorer's solves: leave one core to the server and the browser. With every core
+# busy, a preempted OpenMP thread stalls each layer's parallel region at its barrier; on 2 cores a
+# single-threaded solve measured 2-5x faster in the app (600 x 60 paper grid 0.18 s against 0.2-1.4 s).
+SOLVER_THREADS = max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 2) - 1))
 
 
 class PortInUse(OSError):
@@ -49,10 +55,10 @@ def estimate_arcs(problem: Problem) -> int | None:
 
 
 def solve_robust(problem: Problem, on_layer=None, cancel=None):
-    """solve(); if it raises anywhere but in the model (e.g. the re-simulation), solve again without it.
-
-    The re-simulation is a check on the result, not the result: one failing must not hide the trajectory.
+    """solve() on SOLVER_THREADS threads; if it raises anywhere but in the model (e.g. the re-simulation),
+    solve again without the re-simulation: it checks the result, and failing must not hide the trajectory.
     """
+    numba.set_num_threads(SOLVER_THREADS)   # per calling thread: this is the worker's
     try:
         return solve(problem, on_layer=on_layer, cancel=cancel)
     except (ImportError, ProblemError):
@@ -93,6 +99,7 @@ class ExplorerApp:
         self.shown_solution = None                   #: the last good result: the trajectory on screen
         self._field: LabelField | None = None
         self.active_request = None                   #: the request the worker is solving or last solved
+        self.done_at = (0, 0.0)                      #: (request id, perf_counter) of the last result pushed
         self._last_push = 0.0
         self._lock = threading.Lock()
 
@@ -271,6 +278,7 @@ class ExplorerApp:
             self.panels.set_status(f"{head}: {sol.message}. The grey trajectory is the last good one.")
         self.panels.set_progress(1.0 if sol.status != "cancelled" else s.get("layers_done", 0) / n_layers(sol.problem),
                                  running=False)
+        self.done_at = (req.id, time.perf_counter())   # for bench/explorer_latency.py
 
     def _show_error(self, req, err) -> None:
         if isinstance(err, ImportError):

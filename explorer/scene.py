@@ -212,7 +212,7 @@ class SceneView:
         self.track = self.scene.add_line_segments("/ground_track", seg, (255, 255, 255), thickness=1.0,
                                                   thickness_units="screen")
         self.site = self.scene.add_icosphere("/site", radius=35e3, color=(255, 40, 40))
-        self.site_label = self.scene.add_label("/site/label", "launch site", anchor="bottom-left")
+        self.site_label = self.scene.add_label("/site/label", "launch site", anchor="top-right")
         self.traj_line = self.scene.add_line_segments("/trajectory/network", seg, TRAJ_GOOD, thickness=5.0,
                                                       thickness_units="screen", visible=False)
         self.resim_line = self.scene.add_line_segments("/trajectory/resim", seg, RESIM, thickness=2.5,

@@ -1,0 +1,126 @@
+"""Explorer latency: a GUI slider change -> the new trajectory's result showing in a real browser.
+
+Starts the explorer in-process on a free loopback port, opens it in headless Chromium (Playwright), then
+repeatedly moves the W_t slider from Python (the same callback path as a drag in the browser, with the
+150 ms debounce) and times two things: until the websocket frame carrying that request's result (its
+status line, pushed in the same server.atomic() flush as the new trajectory) arrives in the browser, and
+until the browser's DOM shows it (which adds the page's own render time: software WebGL here).
+
+    python bench/explorer_latency.py                      # the explorer's default start problem
+    python bench/explorer_latency.py --mode paper         # paper mode on its interactive grid
+    python bench/explorer_latency.py --screenshot docs/explorer.png
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from explorer.app import ExplorerApp, start_problem  # noqa: E402
+from explorer.cli import build_parser  # noqa: E402
+from explorer.controls import describe  # noqa: E402
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking"]
+TARGET_S = 0.5
+
+
+def frame_has(payload, key: bytes) -> bool:
+    """Whether a viser websocket frame's msgpack (zstd, after a 16-byte size header) contains key."""
+    import zstandard
+    if not isinstance(payload, (bytes, bytearray)) or len(payload) < 16:
+        return False
+    size, csize = int.from_bytes(payload[:8], "little"), int.from_bytes(payload[8:16], "little")
+    try:
+        inner = zstandard.ZstdDecompressor().decompress(bytes(payload[16:16 + csize]), max_output_size=size)
+    except zstandard.ZstdError:
+        return False
+    return key in inner
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--mode", choices=("paper", "dynamic"), default=None, help="default: the explorer's own")
+    ap.add_argument("--screenshot", type=Path, default=None, help="also save a screenshot of the page here")
+    ap.add_argument("--size", default="960x600", help="browser viewport, WxH (software WebGL: small is fast)")
+    a = ap.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    argv = ["explore", "--port", "0", "--out", str(ROOT / "out" / "bench")]
+    if a.mode:
+        argv += ["--mode", a.mode]
+    app = ExplorerApp(start_problem(build_parser().parse_args(argv)), port=0, out=ROOT / "out" / "bench").start()
+    w, h = (int(x) for x in a.size.split("x"))
+    try:
+        assert app.wait_idle(300), "the first solve did not finish"
+        prob = app.last_solution.problem
+        print(f"problem: {describe(prob)}; first solve {app.last_solution.summary['total_time_s']:.2f} s "
+              "(includes JIT loading)")
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": w, "height": h})
+            frames: list = []
+            page.on("websocket", lambda ws: ws.on("framereceived",
+                                                  lambda data: frames.append((time.perf_counter(), data))))
+            page.goto(app.url)
+            page.wait_for_selector("tr:has-text('flight time')", timeout=120_000)
+            time.sleep(2.0)
+            lat, wire, server, solve_t = [], [], [], []
+            values = [0.30, 0.70] * (a.trials // 2 + 1)
+            for i, v in enumerate(values[: a.trials + 1]):
+                n0 = len(frames)
+                t0 = time.perf_counter()
+                app.controls.w_t.value = v                 # runs the slider's on_update callback
+                rid = app.last_request_id
+                page.wait_for_function("id => document.body.innerText.includes(`(solve #${id},`)", arg=rid,
+                                       polling=10, timeout=120_000)
+                dt = time.perf_counter() - t0
+                app.wait_idle(60)
+                if i == 0:
+                    continue                               # warm-up: the first change after page load
+                lat.append(dt)
+                key = f"(solve #{rid},".encode()
+                wire.append(next((t - t0 for t, d in frames[n0:] if frame_has(d, key)), math.nan))
+                done_id, done_t = app.done_at
+                server.append(done_t - t0 if done_id == rid else float("nan"))
+                solve_t.append(app.last_solution.summary["total_time_s"])
+            if a.screenshot is not None:
+                app.controls.w_t.value = prob.weights.W_t  # back to the start problem for the picture
+                rid = app.last_request_id
+                page.wait_for_function("id => document.body.innerText.includes(`(solve #${id},`)", arg=rid,
+                                       polling=50, timeout=120_000)
+                time.sleep(3.0)
+                page.evaluate("() => document.querySelectorAll('.mantine-Notification-root button')"
+                              ".forEach(b => b.click())")
+                time.sleep(1.0)
+                a.screenshot.parent.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=str(a.screenshot))
+                print(f"screenshot: {a.screenshot}")
+            browser.close()
+    finally:
+        app.stop()
+    med = statistics.median(wire)
+    print(f"{len(lat)} slider changes, {describe(prob)}, viewport {a.size}, solver threads "
+          f"{app_threads()}:")
+    print(f"  server pushed the result after   median {statistics.median(server):.3f} s "
+          f"(debounce {app.worker.debounce_s:.2f} s + solve median {statistics.median(solve_t):.3f} s)")
+    print(f"  new trajectory arrived in browser median {med:.3f} s, max {max(wire):.3f} s  "
+          f"(target <= {TARGET_S} s: {'met' if med <= TARGET_S else 'NOT met'})")
+    print(f"  shown in the page's DOM           median {statistics.median(lat):.3f} s, max {max(lat):.3f} s")
+    return 0
+
+
+def app_threads() -> int:
+    from explorer.app import SOLVER_THREADS
+    return SOLVER_THREADS
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""The explorer in real headless Chromium: the 3D canvas draws, a dragged weight slider re-solves."""
+from __future__ import annotations
+
+import io
+import re
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = Path("/usr/bin/chromium")
+if not CHROMIUM.exists():
+    pytest.skip("Debian chromium is not installed at /usr/bin/chromium", allow_module_level=True)
+sync_api = pytest.importorskip("playwright.sync_api")
+Image = pytest.importorskip("PIL.Image")
+
+from explorer.app import ExplorerApp, start_problem  # noqa: E402
+from explorer.cli import build_parser  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+ARTIFACTS = ROOT / "artifacts"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking"]
+
+
+@pytest.fixture(scope="module")
+def app(tmp_path_factory):
+    out = tmp_path_factory.mktemp("explorer_out")
+    args = build_parser().parse_args(["explore", "--port", "0", "--mode", "paper", "--out", str(out)])
+    a = ExplorerApp(start_problem(args), port=0, out=out).start()
+    assert a.wait_idle(120)
+    yield a
+    a.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def open_page(browser, app):
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.goto(app.url)
+    page.wait_for_selector("tr:has-text('flight time')", timeout=60_000)
+    return page
+
+
+@pytest.fixture
+def page(browser, app):
+    pg = open_page(browser, app)
+    yield pg
+    pg.close()
+
+
+def shown_flight_time(page) -> str:
+    """The summary table's flight time cell, e.g. '265.77 s'."""
+    text = page.locator("tr", has_text="flight time").first.inner_text()
+    m = re.search(r"flight time\s+(\S+ s)", text)
+    assert m, text
+    return m.group(1)
+
+
+def close_notifications(page) -> None:
+    """Close notifications (e.g. viser's 'software WebGL' one) so the screenshot shows the scene."""
+    page.evaluate("() => document.querySelectorAll('.mantine-Notification-root button').forEach(b => b.click())")
+
+
+def test_page_loads_and_canvas_is_not_blank(page, app):
+    time.sleep(3.0)   # let software WebGL draw the textured Earth and the label field
+    close_notifications(page)
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "explorer_e2e.png"))
+    canvas = page.locator("canvas").first
+    img = Image.open(io.BytesIO(canvas.screenshot())).convert("RGB").resize((400, 250))
+    colours = img.getcolors(maxcolors=400 * 250)
+    assert colours is not None and len(colours) > 200, "the 3D canvas is (nearly) one colour"
+    top = max(colours)[0] / (400 * 250)
+    assert top < 0.9, f"{top:.0%} of the canvas is one colour"
+
+
+def test_dragging_a_weight_slider_resolves_and_updates_the_summary(page, app):
+    before = shown_flight_time(page)
+    req0 = app.last_request_id
+    w_t0 = app.last_solution.problem.weights.W_t
+    uid = page.locator("label", has_text="W_t (time").first.get_attribute("for")
+    root = page.locator(f'[id="{uid}"]')
+    root.evaluate("e => e.scrollIntoView({block: 'center'})")   # instant; Playwright's own waits for calm frames
+    thumb = root.locator("[role=slider]").bounding_box()
+    track = root.bounding_box()
+    target = 0.95 if w_t0 < 0.5 else 0.05
+    page.mouse.move(thumb["x"] + thumb["width"] / 2, thumb["y"] + thumb["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(track["x"] + target * track["width"], thumb["y"] + thumb["height"] / 2, steps=4)
+    page.mouse.up()
+    t_end = time.monotonic() + 30
+    while app.last_request_id == req0:
+        assert time.monotonic() < t_end, "the slider drag did not reach the server"
+        time.sleep(0.05)
+    assert app.wait_idle(60)
+    sol = app.last_solution
+    assert sol.problem is app.last_requested and abs(sol.problem.weights.W_t - w_t0) > 0.1
+    want = f"{sol.summary['flight_time_s']:.2f} s"
+    page.wait_for_function("want => [...document.querySelectorAll('tr')].some("
+                           "r => r.innerText.includes('flight time') && r.innerText.includes(want))", arg=want,
+                           polling=100, timeout=30_000)
+    assert shown_flight_time(page) == want != before
+
+
+def test_a_tab_closed_mid_solve_leaves_the_server_responsive(browser, app):
+    pg = open_page(browser, app)
+    grid = (app.controls.m.value, app.controls.n.value, app.controls.K.value)
+    app.controls.set_grid(m=2000, n=100, K=200)
+    req = app.request_solve()
+    t_end = time.monotonic() + 30
+    while app.active_request is not req:
+        assert time.monotonic() < t_end
+        time.sleep(0.02)
+    pg.close()                                    # the tab goes away while layers stream in
+    app.controls.set_grid(*grid)
+    app.request_solve()                           # ...and a newer request cancels that solve
+    assert app.wait_idle(120)
+    with urllib.request.urlopen(app.url, timeout=5) as r:
+        assert r.status == 200
+    pg = open_page(browser, app)                  # a new tab gets the current state
+    assert shown_flight_time(pg) == f"{app.last_solution.summary['flight_time_s']:.2f} s"
+    pg.close()

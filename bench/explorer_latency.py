@@ -1,8 +1,8 @@
 """Explorer latency: a GUI slider change -> the new trajectory's result showing in a real browser.
 
 Starts the explorer in-process on a free loopback port, opens it in headless Chromium (Playwright), then
-repeatedly moves the W_t slider from Python (the same callback path as a drag in the browser, with the
-150 ms debounce) and times two things: until the websocket frame carrying that request's result (its
+repeatedly moves the W_t slider from Python (the same callback path as a drag in the browser; a lone
+change after a quiet spell is not debounced) and times two things: until the websocket frame carrying that request's result (its
 status line, pushed in the same server.atomic() flush as the new trajectory) arrives in the browser, and
 until the browser's DOM shows it (which adds the page's own render time: software WebGL here).
 
@@ -14,8 +14,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import shutil
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -29,6 +32,22 @@ from explorer.controls import describe  # noqa: E402
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking"]
 TARGET_S = 0.5
+
+
+def pin_cores() -> str:
+    """Run the explorer on core 0 and the browser on the other cores; return the browser executable.
+
+    Headless Chromium draws WebGL in software and redraws continuously, taking most of a core; on a 2-core
+    machine it would otherwise slow the solver it is timing. A user's browser draws on a GPU.
+    """
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) < 2 or shutil.which("taskset") is None:
+        return CHROMIUM
+    os.sched_setaffinity(0, {cores[0]})     # before any thread starts: they inherit it
+    wrapper = Path(tempfile.mkdtemp(prefix="chromium-pinned-")) / "chromium"
+    wrapper.write_text(f"#!/bin/sh\nexec taskset -c {','.join(map(str, cores[1:]))} {CHROMIUM} \"$@\"\n")
+    wrapper.chmod(0o755)
+    return str(wrapper)
 
 
 def frame_has(payload, key: bytes) -> bool:
@@ -49,8 +68,11 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--mode", choices=("paper", "dynamic"), default=None, help="default: the explorer's own")
     ap.add_argument("--screenshot", type=Path, default=None, help="also save a screenshot of the page here")
-    ap.add_argument("--size", default="960x600", help="browser viewport, WxH (software WebGL: small is fast)")
+    ap.add_argument("--size", default="960x600", help="browser viewport, WxH")
+    ap.add_argument("--no-pin", action="store_true",
+                    help="do not pin the browser and the explorer to separate cores (see pin_cores)")
     a = ap.parse_args()
+    chromium = CHROMIUM if a.no_pin else pin_cores()
     from playwright.sync_api import sync_playwright
 
     argv = ["explore", "--port", "0", "--out", str(ROOT / "out" / "bench")]
@@ -64,7 +86,7 @@ def main() -> int:
         print(f"problem: {describe(prob)}; first solve {app.last_solution.summary['total_time_s']:.2f} s "
               "(includes JIT loading)")
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             page = browser.new_page(viewport={"width": w, "height": h})
             frames: list = []
             page.on("websocket", lambda ws: ws.on("framereceived",
@@ -108,9 +130,10 @@ def main() -> int:
         app.stop()
     med = statistics.median(wire)
     print(f"{len(lat)} slider changes, {describe(prob)}, viewport {a.size}, solver threads "
-          f"{app_threads()}:")
+          f"{app_threads()}, {'one shared set of cores' if a.no_pin else 'browser pinned to its own core(s)'}:")
     print(f"  server pushed the result after   median {statistics.median(server):.3f} s "
-          f"(debounce {app.worker.debounce_s:.2f} s + solve median {statistics.median(solve_t):.3f} s)")
+          f"(solve median {statistics.median(solve_t):.3f} s; a lone change skips the "
+          f"{app.worker.debounce_s:.2f} s debounce)")
     print(f"  new trajectory arrived in browser median {med:.3f} s, max {max(wire):.3f} s  "
           f"(target <= {TARGET_S} s: {'met' if med <= TARGET_S else 'NOT met'})")
     print(f"  shown in the page's DOM           median {statistics.median(lat):.3f} s, max {max(lat):.3f} s")

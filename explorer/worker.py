@@ -1,8 +1,9 @@
 """One solve thread. GUI callbacks only submit requests; the latest request wins.
 
-A request waits out a short debounce before it starts, so a slider drag becomes one solve. A newer
-request cancels the running solve (a threading.Event the solver checks between layers). Results of
-superseded requests are dropped, so what reaches the screen always belongs to the newest request.
+Debounce, leading and trailing edge: a change after a quiet spell starts at once (no added latency);
+changes in quick succession wait until DEBOUNCE_S after the last one, so a slider drag ends in one solve.
+A newer request cancels the running solve (a threading.Event the solver checks between layers). Results
+of superseded requests are dropped, so what reaches the screen always belongs to the newest request.
 """
 from __future__ import annotations
 
@@ -42,6 +43,7 @@ class SolveWorker:
         self._cancel = threading.Event()
         self._stop = False
         self._next_id = 1
+        self._last_submit = -float("inf")
         self.completed = 0                  #: results delivered to on_done
         self._thread = threading.Thread(target=self._loop, name="solve-worker", daemon=True)
 
@@ -52,7 +54,10 @@ class SolveWorker:
         """Queue `problem` (replacing any queued one) and cancel a running solve."""
         with self._cond:
             now = time.monotonic()
-            req = Request(self._next_id, problem, now + (self.debounce_s if debounce else 0.0), now)
+            quiet = now - self._last_submit >= self.debounce_s and self._running is None and self._pending is None
+            wait = self.debounce_s if debounce and not quiet else 0.0
+            req = Request(self._next_id, problem, now + wait, now)
+            self._last_submit = now
             self._next_id += 1
             self._pending = req
             if self._running is not None:

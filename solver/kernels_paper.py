@@ -111,20 +111,19 @@ def paper_arc(src, rk, ri, cosd, sind, g, p_amb, P, aero_alpha, aero_cl, aero_cd
     # Thrust integrates only while a stage burns; the arc is split at t1 and t2 (MODEL.md).
     t1, t2 = P[P_T1], P[P_T2]
     tt, rem, Vn, mn = t, dt, V, m
-    for _ in range(3):
-        if rem <= 0.0:
-            break
+    while rem > 0.0:
         if tt < t1:
             st, seg_end = 1, t1
         elif tt < t2:
             st, seg_end = 2, t2
         else:
             st, seg_end = 0, math.inf
-        h = min(rem, seg_end - tt)
+        to_event = seg_end - tt
+        h = min(rem, to_event)
         T, md = thrust_mdot(st, p_amb, P)
         Vn += ((T * ca - D) / mn - g * sgam) * h
         mn -= md * h
-        tt += h
+        tt = seg_end if h == to_event else tt + h   # land exactly on the event: the loop always advances
         rem -= h
         if st == 1 and tt >= t1:
             mn -= P[P_DROP1]
@@ -147,7 +146,8 @@ def paper_layer(K, r_prev, r_cur, beta, cosb, sinb, rho, p_amb, a_snd,
     src_ok = np.zeros(m, np.bool_)
     qa_max = P[P_QAMAX]
     g = P[P_MU] / (r_prev * r_prev)
-    for k in prange(m):
+    # O(m) cheap work: a plain loop saves a parallel region (and its barrier) per layer.
+    for k in range(m):
         if math.isfinite(p_prev[k]):
             source_row(st_prev[k, S_V], st_prev[k, S_GAMMA], st_prev[k, S_M], st_prev[k, S_T], r_prev, rho, p_amb,
                        a_snd, P, aero_mach, src[k])
@@ -182,9 +182,12 @@ def paper_layer(K, r_prev, r_cur, beta, cosb, sinb, rho, p_amb, a_snd,
                 c_eval += 1
                 if chord:
                     cosd = cbi * cosb[k] + sbi * sinb[k]
+                    sind = sbi * cosb[k] - cbi * sinb[k]
+                    dy = r_cur * cosd - r_prev
+                    dx = r_cur * sind
                     c_feas += 1
                     b_ok[kk] = True
-                    b_dt[kk] = math.sqrt(max(r_cur * r_cur + r_prev * r_prev - 2.0 * r_cur * r_prev * cosd, 0.0))
+                    b_dt[kk] = math.sqrt(dx * dx + dy * dy)
                     continue
                 if not src_ok[k]:
                     c_qa += 1

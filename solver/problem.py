@@ -42,9 +42,9 @@ def _num(name: str, v: Any, lo: float | None = None, hi: float | None = None, *,
     rng = f"{kind} in {'(' if lo_open else '['}{lo_s}, {hi_s}{')' if hi_open else ']'}"
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise ProblemError(name, rng, v)
-    if integer and (float(v) != int(v)):
-        raise ProblemError(name, rng, v)
     if not math.isfinite(float(v)):
+        raise ProblemError(name, rng, v)
+    if integer and (float(v) != int(v)):
         raise ProblemError(name, rng, v)
     x = float(v)
     if lo is not None and (x < lo or (lo_open and x == lo)):
@@ -157,7 +157,7 @@ class AtmosphereTable:
 
     def __post_init__(self):
         h = np.asarray(self.altitude, float)
-        if h.ndim != 1 or h.size < 2 or np.any(np.diff(h) <= 0):
+        if h.ndim != 1 or h.size < 2 or not np.all(np.isfinite(h)) or np.any(np.diff(h) <= 0):
             raise ProblemError("atmosphere.altitude", "a strictly increasing 1-D array", h.tolist()[:5])
         for nm_ in ("temperature", "pressure", "density"):
             v = np.asarray(getattr(self, nm_), float)

@@ -131,10 +131,6 @@ def test_non_number_where_a_number_is_expected(prob):
 
 # ------------------------------------------------------------------------------------------- NaN anywhere numeric
 
-INT_BUG = ("solver/problem.py _num: the integer check `float(v) != int(v)` runs before the finiteness check, so "
-           "int(nan) raises a bare ValueError (int(inf) an OverflowError) instead of ProblemError. Fix: test "
-           "math.isfinite(float(v)) before the integer check")
-
 
 def _numeric_fields():
     p = default_problem()
@@ -145,8 +141,7 @@ def _numeric_fields():
             v = getattr(cur, f.name)
             if isinstance(v, (bool, str)):
                 continue
-            marks = [pytest.mark.xfail(strict=True, raises=AssertionError, reason=INT_BUG)] \
-                if isinstance(v, int) else []          # integer fields (grid.m, dynamic.layers, ...)
+            marks = []
             for bad in (NAN, math.inf):
                 out.append(pytest.param(sec, f.name, bad, marks=marks, id=f"{sec}.{f.name}={bad}"))
     return out
@@ -186,9 +181,7 @@ def test_nan_in_the_vehicle_file(tmp_path):
 
 @pytest.mark.parametrize("table,name", [
     ("aero", "alpha"), ("aero", "mach"), ("aero", "cl"), ("aero", "cd"),
-    pytest.param("atmosphere", "altitude", marks=pytest.mark.xfail(strict=True, reason=(
-        "solver/problem.py AtmosphereTable.__post_init__ checks only np.diff(h) <= 0, which is False for NaN, so a "
-        "NaN altitude passes. Fix: also require np.all(np.isfinite(h))"))),
+    ("atmosphere", "altitude"),
     ("atmosphere", "temperature"), ("atmosphere", "pressure"), ("atmosphere", "density")])
 def test_nan_in_a_table(prob, table, name):
     tbl = getattr(prob, table)

@@ -214,11 +214,6 @@ def test_chord_cost_equals_dag_shortest_path(grid):
     assert sol.summary["counters"]["evaluated"] == sol.summary["counters"]["feasible"]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "solver/kernels_paper.py paper_layer, chord branch: b_dt = sqrt(r_cur^2 + r_prev^2 - 2 r_cur r_prev cosd) "
-    "cancels for short chords (3e-11 relative on these grids, 1e-4 on the paper grid's 6 m first layer). paper_arc "
-    "already uses the chord vector; fix the chord branch the same way: sind = sbi * cosb[k] - cbi * sinb[k]; "
-    "b_dt[kk] = math.sqrt(dx * dx + dy * dy) with dy = r_cur * cosd - r_prev, dx = r_cur * sind"))
 def test_chord_cost_to_1e12():
     assert max(chord_error(*chord_solve(g)[1:3]) for g in CHORD_GRIDS) < 1e-12
 

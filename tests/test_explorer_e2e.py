@@ -97,8 +97,9 @@ def test_dragging_a_weight_slider_resolves_and_updates_the_summary(page, app):
     page.mouse.down()
     page.mouse.move(track["x"] + target * track["width"], thumb["y"] + thumb["height"] / 2, steps=4)
     page.mouse.up()
+    final = float(root.locator("[role=slider]").get_attribute("aria-valuenow"))
     t_end = time.monotonic() + 30
-    while app.last_request_id == req0:
+    while app.last_request_id == req0 or abs(app.controls.w_t.value - final) > 1e-9:
         assert time.monotonic() < t_end, "the slider drag did not reach the server"
         time.sleep(0.05)
     assert app.wait_idle(60)
@@ -111,8 +112,8 @@ def test_dragging_a_weight_slider_resolves_and_updates_the_summary(page, app):
     assert shown_flight_time(page) == want != before
 
 
-def test_a_tab_closed_mid_solve_leaves_the_server_responsive(browser, app):
-    pg = open_page(browser, app)
+def test_two_tabs_and_a_tab_closed_mid_solve(browser, app):
+    stay, leave = open_page(browser, app), open_page(browser, app)   # one server, several tabs
     grid = (app.controls.m.value, app.controls.n.value, app.controls.K.value)
     app.controls.set_grid(m=2000, n=100, K=200)
     req = app.request_solve()
@@ -120,12 +121,17 @@ def test_a_tab_closed_mid_solve_leaves_the_server_responsive(browser, app):
     while app.active_request is not req:
         assert time.monotonic() < t_end
         time.sleep(0.02)
-    pg.close()                                    # the tab goes away while layers stream in
+    leave.close()                                 # a tab goes away while layers stream in
     app.controls.set_grid(*grid)
     app.request_solve()                           # ...and a newer request cancels that solve
     assert app.wait_idle(120)
     with urllib.request.urlopen(app.url, timeout=5) as r:
         assert r.status == 200
-    pg = open_page(browser, app)                  # a new tab gets the current state
-    assert shown_flight_time(pg) == f"{app.last_solution.summary['flight_time_s']:.2f} s"
-    pg.close()
+    want = f"{app.last_solution.summary['flight_time_s']:.2f} s"
+    stay.wait_for_function("want => [...document.querySelectorAll('tr')].some("
+                           "r => r.innerText.includes('flight time') && r.innerText.includes(want))", arg=want,
+                           polling=100, timeout=30_000)
+    fresh = open_page(browser, app)               # a new tab gets the current state
+    assert shown_flight_time(fresh) == shown_flight_time(stay) == want
+    fresh.close()
+    stay.close()

@@ -85,6 +85,7 @@ def main() -> int:
         prob = app.last_solution.problem
         print(f"problem: {describe(prob)}; first solve {app.last_solution.summary['total_time_s']:.2f} s "
               "(includes JIT loading)")
+        alone = server_only(app, a.trials)
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             page = browser.new_page(viewport={"width": w, "height": h})
@@ -131,6 +132,7 @@ def main() -> int:
     med = statistics.median(wire)
     print(f"{len(lat)} slider changes, {describe(prob)}, viewport {a.size}, solver threads "
           f"{app_threads()}, {'one shared set of cores' if a.no_pin else 'browser pinned to its own core(s)'}:")
+    print(f"  no browser connected: pushed      median {statistics.median(alone):.3f} s, max {max(alone):.3f} s")
     print(f"  server pushed the result after   median {statistics.median(server):.3f} s "
           f"(solve median {statistics.median(solve_t):.3f} s; a lone change skips the "
           f"{app.worker.debounce_s:.2f} s debounce)")
@@ -138,6 +140,19 @@ def main() -> int:
           f"(target <= {TARGET_S} s: {'met' if med <= TARGET_S else 'NOT met'})")
     print(f"  shown in the page's DOM           median {statistics.median(lat):.3f} s, max {max(lat):.3f} s")
     return 0
+
+
+def server_only(app, trials: int) -> list[float]:
+    """Slider change -> result pushed, with no browser connected (the solver has the machine)."""
+    out = []
+    for i in range(trials):
+        t0 = time.perf_counter()
+        app.controls.w_t.value = (0.35, 0.65)[i % 2]
+        rid = app.last_request_id
+        app.wait_idle(60)
+        done_id, done_t = app.done_at
+        out.append(done_t - t0 if done_id == rid else math.nan)
+    return out
 
 
 def app_threads() -> int:

@@ -17,7 +17,7 @@ VEHICLES_DIR = ASSETS / "vehicles"
 MODE_OPTIONS = ("dynamic", "paper")
 # The explorer's start settings per mode, sized for interactive solves (measured: docs/EXPLORER.md).
 INTERACTIVE = {"paper": {"grid": dict(m=600, n=60, K=60)},
-               "dynamic": {"dynamic": dict(layers=40, gamma_bins=96, n_controls=11)}}
+               "dynamic": {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11)}}
 PAPER_GRID = dict(m=4000, n=200, K=300)
 
 

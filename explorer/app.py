@@ -127,8 +127,8 @@ class ExplorerApp:
             c.build_output()
             self.panels.build_paths()
         with gui.add_folder("Display"):
-            c.build_display(DEFAULT_EXAGGERATION, self.scene.point_size / 1e3)
             self.panels.build_legend()
+            c.build_display(DEFAULT_EXAGGERATION, self.scene.point_size / 1e3)
         c.build_problem()
         self.panels.build_plots()
         self._wire()

@@ -130,6 +130,7 @@ class LabelField:
             self.r = self.beta = self.p = np.zeros(0)
             self.swept = np.zeros(0, bool)
             self._dirty = False
+            self._stride = 0        # 0: choose per layer
         self.layers_done = 0
 
     def add_layer(self, j: int, p: np.ndarray, reached: np.ndarray, r: np.ndarray, beta: np.ndarray) -> None:
@@ -141,7 +142,8 @@ class LabelField:
         else:
             idx = np.flatnonzero(reached)
             self.total += len(idx)
-            s = max(1, math.ceil(len(p) * self.n / self.budget))
+            # While streaming, the field's size is unknown: guess it from this layer's count.
+            s = self._stride or max(1, math.ceil(len(idx) * self.n / self.budget))
             self.stride = max(self.stride, s)
             idx = idx[::s]
             self._parts.append((np.asarray(r)[idx], np.asarray(beta)[idx], np.asarray(p)[idx]))
@@ -151,6 +153,8 @@ class LabelField:
     @staticmethod
     def from_solution(sol, budget: int = POINT_BUDGET) -> "LabelField":
         f = LabelField(sol.problem, budget)
+        if not f.fixed:   # the whole field is known: one stride for every layer
+            f._stride = max(1, math.ceil(int(np.isfinite(sol.labels).sum()) / budget))
         for j in range(sol.labels.shape[0]):
             p = sol.labels[j]
             reached = np.isfinite(p)

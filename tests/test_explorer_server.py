@@ -281,6 +281,19 @@ def test_paper_grid_is_decimated_and_warned():
     assert estimate_arcs(default_problem(options={"mode": "paper"}, grid=dict(m=600, n=60, K=60))) < 5e6
 
 
+def test_dynamic_field_is_decimated_only_above_the_budget():
+    class Sol:   # a stand-in with the fields LabelField reads
+        problem = default_problem(options={"mode": "dynamic"})
+        labels = np.full((5, 100_000), np.inf)
+        positions = np.zeros((5, 100_000, 2))
+    Sol.labels[:, :1000] = 1.0                     # 5,000 labels in a wide, padded field: all shown
+    f = LabelField.from_solution(Sol)
+    assert f.shown == 5000 and f.stride == 1
+    Sol.labels[:, :] = 1.0                          # 500,000 labels: decimated to the budget
+    f = LabelField.from_solution(Sol)
+    assert f.total == 500_000 and POINT_BUDGET // 2 < f.shown <= POINT_BUDGET and f.stride == 3
+
+
 def test_start_problem_uses_an_interactive_grid_unless_flags_say_otherwise(tmp_path):
     p = start_problem(args_for(tmp_path, "--mode", "paper"))
     assert (p.grid.m, p.grid.n, p.grid.K) == (600, 60, 60)

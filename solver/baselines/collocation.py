@@ -23,18 +23,23 @@ from ..params import pack
 from ..physics import atmosphere_v
 from ..problem import Problem
 from ..simulate import PiecewiseAlpha, ProgramAlpha, fly
-from .common import divergence, initial_state, reflight, terminal_summary, trajectory_from_states
+from .common import initial_state, resimulate_baseline, terminal_summary, trajectory_from_states
 
 DEGREE = 3                   # collocation points per interval (Radau)
-N1_DEFAULT = 60              # intervals in phase 1 (stage 1, fixed 81.9 s)
-N2_DEFAULT = 90              # intervals in phase 2 (stage 2, free end time)
+N1_DEFAULT = 120             # intervals in phase 1 (stage 1, fixed 81.9 s)
+N2_DEFAULT = 180             # intervals in phase 2 (stage 2, free end time)
+TIE_S = 1e-3                 # s; runs whose t_f agree this closely are the same optimum
 CONTINUATION = (4.0, 2.0, 1.0)   # solve at these multiples of the q*alpha limit, each warm-started from the last
-ATM_H_MIN_M, ATM_H_MAX_M, ATM_DH_M = -5000.0, 600000.0, 500.0   # atmosphere interpolant grid
+ATM_H_MIN_M, ATM_H_MAX_M, ATM_DH_M = -5000.0, 600000.0, 100.0   # atmosphere interpolant grid
+# Aero interpolants: the continuation runs on cubic B-splines (smooth; they overshoot the tables by up to 0.012
+# in C_D at the transonic kinks), then a polish solve switches to bilinear interpolation, which is exactly
+# solver.physics.aero_coeffs, warm-started from the smooth optimum.
+AERO_SMOOTH, AERO_EXACT = "bspline", "linear"
 MACH_TOP = 60.0              # aero table extended (clamped values) to this Mach; the interpolant is 0 outside
 H_LO_M, H_HI_M = -1000.0, 400000.0   # altitude bounds of the NLP (inside the interpolant's grid)
 V_LO_M_S, V_HI_M_S = 50.0, 12000.0
 SCALE = np.array([1e3, 1.0, 1e4, 1e5, 0.1])   # state scales: V m/s, gamma rad, m kg, h m, beta rad
-IPOPT_OPTIONS = {"ipopt.max_iter": 3000, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6,
+IPOPT_OPTIONS = {"ipopt.max_iter": 1000, "ipopt.max_cpu_time": 120.0, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6,
                  "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
 
 
@@ -57,8 +62,10 @@ class CollocationResult:
     success: bool
     guess: str                    #: which initial guess gave the reported run
     t_f: float                    #: s, from lift-off
-    wall_time_s: float            #: total over every guess and continuation step
-    iterations: int               #: IPOPT iterations over every guess and continuation step
+    wall_time_s: float            #: s, building the NLPs + the reported run (its continuation and polish)
+    total_wall_time_s: float      #: s, building the NLPs and every guess's continuation and polish
+    build_time_s: float
+    iterations: int               #: IPOPT iterations of the reported run
     n_intervals: tuple
     runs: list                    #: every CollocationRun
     summary: dict                 #: terminal_summary of the collocation trajectory, plus fields below
@@ -66,15 +73,15 @@ class CollocationResult:
     knots: np.ndarray             #: interval boundaries (s)
     alpha: np.ndarray             #: alpha per interval (rad)
     resim: dict                   #: same-time divergence against solver.simulate.fly (Solution.resim keys)
-    reflight: dict                #: the alpha history re-flown to h_f with the exact model
+    reflight: dict                #: the alpha history re-flown to t_f with the exact model (terminal_summary)
     reflight_trajectory: dict
-    model_check: dict = field(default_factory=dict)   #: interpolant vs exact atmosphere / aero errors
+    model_check: dict = field(default_factory=dict)   #: "smooth" / "exact": interpolant vs exact model errors
 
 
 # ---------------------------------------------------------------------------------------------
 # The smooth model
 
-def build_model(problem: Problem):
+def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
     """CasADi functions of the smooth model: f(x_scaled, alpha, stage) -> dx/dt scaled, and q(x_scaled)."""
     import casadi as ca
 
@@ -93,8 +100,8 @@ def build_model(problem: Problem):
         cl = np.concatenate([cl, np.repeat(cl[:, -1:], extra.size, axis=1)], axis=1)
         cd = np.concatenate([cd, np.repeat(cd[:, -1:], extra.size, axis=1)], axis=1)
     grid = [np.asarray(ae.alpha, float), mach]
-    f_cl = ca.interpolant("C_L", "bspline", grid, cl.ravel(order="F"))
-    f_cd = ca.interpolant("C_D", "bspline", grid, cd.ravel(order="F"))
+    f_cl = ca.interpolant("C_L", aero_interp, grid, cl.ravel(order="F"))
+    f_cd = ca.interpolant("C_D", aero_interp, grid, cd.ravel(order="F"))
 
     v, mi = problem.vehicle, problem.mission
     s1, s2 = v.stages
@@ -166,11 +173,12 @@ def _radau():
 class _NLP:
     """Two-phase Radau collocation built once; solved for several q*alpha limits and initial guesses."""
 
-    def __init__(self, problem: Problem, n1: int, n2: int):
+    def __init__(self, problem: Problem, n1: int, n2: int, aero_interp: str = AERO_SMOOTH):
         import casadi as ca
         self.problem = problem
         self.n = (n1, n2)
-        self.funcs, self.fq, self.model_check = build_model(problem)
+        self.aero_interp = aero_interp
+        self.funcs, self.fq, self.model_check = build_model(problem, aero_interp)
         self.tau, C, D = _radau()
         v, mi, c = problem.vehicle, problem.mission, problem.constraints
         self.t0 = mi.t0
@@ -328,16 +336,19 @@ def guess_program(nlp: _NLP, alpha_program: dict | None = None) -> dict:
 # The public call
 
 def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAULT, guesses=("linear", "program"),
-                      ga_program: dict | None = None, continuation=CONTINUATION, verbose: bool = False,
-                      stop_at_first: bool = False) -> CollocationResult:
+                      ga_program: dict | None = None, continuation=CONTINUATION, polish: bool = True,
+                      verbose: bool = False, stop_at_first: bool = False) -> CollocationResult:
     """Solve the two-phase minimum-time ascent from each initial guess by q*alpha continuation.
 
     guesses: names among "linear" (crude), "program" (the problem's eq 9 program flown forward) and "ga"
-    (the eq 9 program `ga_program` flown forward). The reported optimum is the converged run with the
-    smallest t_f; every run's status is kept in `runs`.
+    (the eq 9 program `ga_program` flown forward). Each guess goes through the continuation on the smooth
+    model, then (polish=True) one solve with the exact bilinear aero tables. The reported optimum is the
+    converged run with the smallest t_f; every run's status is kept in `runs`.
     """
     t_all = time.perf_counter()
-    nlp = _NLP(problem, n1, n2)
+    nlp = _NLP(problem, n1, n2, AERO_SMOOTH)
+    exact = _NLP(problem, n1, n2, AERO_EXACT) if polish else None
+    t_build = time.perf_counter() - t_all
     qa = problem.constraints.q_alpha_max
     runs = []
     for g in guesses:
@@ -356,27 +367,32 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
         status = "not run"
         wall = 0.0
         iters = 0
-        for fac in continuation:
-            nlp.set_guess(guess if vals is None else vals)
-            ok, status, it, w, vals = nlp.solve(fac * qa)
+        steps = [(fac, nlp) for fac in continuation]
+        if exact is not None:
+            steps.append((1.0, exact))
+        for fac, prog in steps:
+            prog.set_guess(guess if vals is None else vals)
+            ok, status, it, w, vals = prog.solve(fac * qa)
             wall += w
             iters += max(it, 0)
-            stages.append(dict(q_alpha_factor=fac, success=ok, status=status, iterations=it, t_f=vals["tf"],
-                               wall_time_s=w))
+            stages.append(dict(q_alpha_factor=fac, aero=prog.aero_interp, success=ok, status=status, iterations=it,
+                               t_f=vals["tf"], wall_time_s=w))
             if verbose:
-                print(f"collocation [{g}] x{fac:g} q*alpha: {status}, {it} iterations, t_f = {vals['tf']:.3f} s, "
-                      f"{w:.1f} s")
+                print(f"collocation [{g}] x{fac:g} q*alpha, {prog.aero_interp} aero: {status}, {it} iterations, "
+                      f"t_f = {vals['tf']:.3f} s, {w:.1f} s")
         runs.append(CollocationRun(guess=g, stages=stages, success=ok and stages[-1]["q_alpha_factor"] == 1.0,
                                    status=status, t_f=vals["tf"], wall_time_s=wall, iterations=iters, solution=vals))
         if stop_at_first and runs[-1].success:
             break
-    ok_runs = [r for r in runs if r.success]
-    best = min(ok_runs, key=lambda r: r.t_f) if ok_runs else min(runs, key=lambda r: r.t_f)
-    res = _finish(nlp, best, runs, time.perf_counter() - t_all)
-    return res
+    ok_runs = [r for r in runs if r.success] or runs
+    t_best = min(r.t_f for r in ok_runs)
+    best = next(r for r in ok_runs if r.t_f <= t_best + TIE_S)   # ties: the earliest guess (the crude one first)
+    check = dict(smooth=nlp.model_check, exact=exact.model_check if exact is not None else None)
+    return _finish(exact or nlp, best, runs, t_build, time.perf_counter() - t_all, check)
 
 
-def _finish(nlp: _NLP, best: CollocationRun, runs: list, wall: float) -> CollocationResult:
+def _finish(nlp: _NLP, best: CollocationRun, runs: list, t_build: float, t_total: float,
+            check: dict) -> CollocationResult:
     prob = nlp.problem
     vals = best.solution
     tf = vals["tf"]
@@ -404,10 +420,14 @@ def _finish(nlp: _NLP, best: CollocationRun, runs: list, wall: float) -> Colloca
     a = np.concatenate(a_all)
     traj = trajectory_from_states(prob, t, y, a)
     summ = terminal_summary(prob, traj)
-    summ.update(status=best.status, success=best.success, guess=best.guess, wall_time_s=wall,
-                iterations=sum(r.iterations for r in runs), n_intervals=list(nlp.n), degree=DEGREE,
+    wall = t_build + best.wall_time_s
+    summ.update(status=best.status, success=best.success, guess=best.guess, wall_time_s=wall, build_time_s=t_build,
+                total_wall_time_s=t_total,
+                iterations=best.iterations, iterations_all_runs=sum(r.iterations for r in runs), n_intervals=list(nlp.n), degree=DEGREE,
                 q_alpha_max_on_mesh=float(np.max(np.abs(traj["q_alpha"]))))
-    # Re-simulation with the exact model: same-time divergence at the interval boundaries...
+    # Re-simulation with the exact model: same-time divergence at the interval boundaries, and the
+    # re-flown trajectory's own terminal state at t_f. (Flying on to an h_f event is ill-posed here: gamma_f = 0
+    # makes h_f the apex, so a re-flight a few metres low never crosses it.)
     ctl = PiecewiseAlpha(knots, alpha, saturated=False)
     n1 = nlp.n[0]
     b1 = np.arange(0, n1 * (DEGREE + 1) + 1, DEGREE + 1)          # phase-1 boundaries incl. its end (pre-drop)
@@ -415,10 +435,8 @@ def _finish(nlp: _NLP, best: CollocationRun, runs: list, wall: float) -> Colloca
     t_ref = np.concatenate([ts[0][b1], ts[1][b2]])
     y_ref = np.concatenate([y_all[0][b1], y_all[1][b2]])
     P, tab = pack(prob)
-    resim = divergence(prob, t_ref, y_ref, ctl, tf, P=P, tab=tab)
-    # ...and the same alpha history flown to h_f (or burnout) with the exact model.
-    refl, refl_traj = reflight(prob, ctl, P=P, tab=tab)
+    resim, refl, refl_traj = resimulate_baseline(prob, t_ref, y_ref, ctl, tf, P=P, tab=tab)
     return CollocationResult(status=best.status, success=best.success, guess=best.guess, t_f=tf, wall_time_s=wall,
-                             iterations=summ["iterations"], n_intervals=tuple(nlp.n), runs=runs, summary=summ,
+                             total_wall_time_s=t_total, build_time_s=t_build, iterations=best.iterations, n_intervals=tuple(nlp.n), runs=runs, summary=summ,
                              trajectory=traj, knots=knots, alpha=alpha, resim=resim, reflight=refl,
-                             reflight_trajectory=refl_traj, model_check=nlp.model_check)
+                             reflight_trajectory=refl_traj, model_check=check)

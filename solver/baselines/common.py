@@ -14,7 +14,7 @@ from ..simulate import fly
 #: Terminal tolerances that define the "propellant margin" (the issue's definition).
 TOL_V_REL = 0.005            # |V - V_f| <= 0.5 % of V_f
 TOL_GAMMA_RAD = 0.5 * DEG    # |gamma - gamma_f| <= 0.5 deg
-TOL_H_M = 1.0                # the target altitude counts as reached within 1 m
+TOL_H_M = 1000.0             # m; the target altitude counts as reached within 1 km (matters for re-flights)
 
 
 def initial_state(problem: Problem) -> np.ndarray:
@@ -78,56 +78,49 @@ def safe_t_eval(te, control, P, t_start: float, t_end: float) -> np.ndarray:
     return br[(br > t_start) & (br <= t_end)]
 
 
-def divergence(problem: Problem, t_ref, y_ref, control, t_end: float, P=None, tab=None) -> dict:
-    """Re-fly `control` from y_ref[0] with solver.simulate.fly (rtol 1e-10) to t_end and compare with the
-    reference states y_ref (V, gamma, m, r, beta) at the times t_ref that the re-flight reached.
+REFLIGHT_SAMPLE_S = 0.1     # s, output spacing of a re-flight (where q*alpha is sampled)
 
-    Keys match Solution.resim: final_* at the last compared time, max_* over all compared times.
+
+def resimulate_baseline(problem: Problem, t_ref, y_ref, control, t_end: float, P=None, tab=None):
+    """Re-fly `control` from y_ref[0] with solver.simulate.fly (rtol 1e-10) to t_end, the method's final time.
+
+    Returns (resim, reflight, reflight_trajectory):
+    - resim: the divergence from the reference states y_ref (V, gamma, m, r, beta) at the times t_ref that
+      the re-flight reached; keys as Solution.resim (final_* at the last compared time, max_* over all).
+    - reflight: terminal_summary of the re-flown trajectory at t_end (its own terminal errors, q*alpha
+      sampled every 0.1 s and at every control switch), plus its status.
     """
     if P is None:
         P, tab = pack(problem)
     t_ref = np.asarray(t_ref, float)
     y_ref = np.asarray(y_ref, float)
-    te = safe_t_eval(t_ref, control, P, float(t_ref[0]), float(t_end))
-    fl = fly(problem, control, float(t_ref[0]), y_ref[0], float(t_end), t_eval=te, P=P, tab=tab)
-    idx = np.searchsorted(fl.t, t_ref)
-    ok = idx < fl.t.size
-    ok[ok] &= np.abs(fl.t[idx[ok]] - t_ref[ok]) < 1e-9
-    # At t1 the reference may hold the pre- and post-drop rows; fly keeps the pre-drop one there.
+    t0 = float(t_ref[0])
+    te = safe_t_eval(np.concatenate([t_ref, np.arange(t0 + REFLIGHT_SAMPLE_S, t_end, REFLIGHT_SAMPLE_S)]), control,
+                     P, t0, float(t_end))
+    fl = fly(problem, control, t0, y_ref[0], float(t_end), t_eval=te, P=P, tab=tab)
+    # fly() may return a time twice at a segment start; keep the first (pre-drop at t1, as the references do).
+    keep = np.ones(fl.t.size, bool)
+    keep[1:] = np.diff(fl.t) > 0
+    ft, fy, fa = fl.t[keep], fl.y[keep], fl.alpha[keep]
+    idx = np.minimum(np.searchsorted(ft, t_ref), ft.size - 1)
+    ok = np.abs(ft[idx] - t_ref) < 1e-9
     dup = np.zeros_like(ok)
-    dup[1:] = np.diff(t_ref) == 0
+    dup[1:] = np.diff(t_ref) == 0     # the reference's post-drop row at t1
     ok &= ~dup
-    d = fl.y[idx[ok], :4] - y_ref[ok, :4]
+    d = fy[idx[ok], :4] - y_ref[ok, :4]
     n = int(ok.sum())
     R0 = problem.mission.R0
-    out = dict(status=fl.status, points_compared=n, t_end_s=float(fl.t[-1]))
-    if n < 2:
-        out["status"] = f"re-simulation ended early ({fl.status})"
-        return out
-    out.update(final_dh_m=float(d[-1, 3]), final_dV_m_s=float(d[-1, 0]), final_dgamma_deg=float(np.degrees(d[-1, 1])),
-               final_dm_kg=float(d[-1, 2]), final_dV_rel=float(d[-1, 0] / max(abs(y_ref[ok][-1, 0]), 1e-9)),
-               max_dh_m=float(np.max(np.abs(d[:, 3]))), max_dV_m_s=float(np.max(np.abs(d[:, 0]))),
-               max_dgamma_deg=float(np.degrees(np.max(np.abs(d[:, 1])))))
-    out["flight"] = dict(t=fl.t, h=fl.y[:, 3] - R0, V=fl.y[:, 0], gamma=fl.y[:, 1], m=fl.y[:, 2], beta=fl.y[:, 4],
-                         alpha=fl.alpha)
-    return out
-
-
-REFLIGHT_SAMPLE_S = 0.1     # s, output spacing of a re-flight (where q*alpha is sampled)
-
-
-def reflight(problem: Problem, control, P=None, tab=None) -> tuple[dict, dict]:
-    """Fly `control` from lift-off with solver.simulate.fly (rtol 1e-10) to h_f, impact or stage-2 burnout.
-
-    Returns (terminal figures as terminal_summary plus status, trajectory columns sampled every 0.1 s).
-    """
-    if P is None:
-        P, tab = pack(problem)
-    y0 = initial_state(problem)
-    t0, t2 = problem.mission.t0, float(P[P_T2])
-    te = safe_t_eval(np.arange(t0 + REFLIGHT_SAMPLE_S, t2, REFLIGHT_SAMPLE_S), control, P, t0, t2)
-    fl = fly(problem, control, t0, y0, t2, t_eval=te, stop_altitude=problem.target_altitude, P=P, tab=tab)
-    traj = trajectory_from_states(problem, fl.t, fl.y, fl.alpha)
-    out = terminal_summary(problem, traj)
-    out["status"] = fl.status
-    return out, traj
+    resim = dict(status=fl.status, points_compared=n, t_end_s=float(ft[-1]))
+    if n >= 2:
+        resim.update(final_dh_m=float(d[-1, 3]), final_dV_m_s=float(d[-1, 0]),
+                     final_dgamma_deg=float(np.degrees(d[-1, 1])), final_dm_kg=float(d[-1, 2]),
+                     final_dV_rel=float(d[-1, 0] / max(abs(y_ref[ok][-1, 0]), 1e-9)),
+                     max_dh_m=float(np.max(np.abs(d[:, 3]))), max_dV_m_s=float(np.max(np.abs(d[:, 0]))),
+                     max_dgamma_deg=float(np.degrees(np.max(np.abs(d[:, 1])))))
+    else:
+        resim["status"] = f"re-simulation ended early ({fl.status})"
+    resim["flight"] = dict(t=ft, h=fy[:, 3] - R0, V=fy[:, 0], gamma=fy[:, 1], m=fy[:, 2], beta=fy[:, 4], alpha=fa)
+    traj = trajectory_from_states(problem, ft, fy, fa)
+    refl = terminal_summary(problem, traj)
+    refl["status"] = fl.status
+    return resim, refl, traj

@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..constants import DEG
-from ..params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_T2, pack
+from ..params import P_T2, pack
 from ..problem import Problem
 from ..simulate import ProgramAlpha
-from .common import (TOL_GAMMA_RAD, TOL_V_REL, divergence, initial_state, reflight, terminal_summary,
+from .common import (TOL_GAMMA_RAD, TOL_V_REL, initial_state, resimulate_baseline, terminal_summary,
                      trajectory_from_states)
 from .fastsim import (NR, core_tables, R_GAMMA, R_M, R_MAXQ, R_MAXQA, R_R, R_STATUS, R_T, R_V, ST_TARGET, STATUS_NAMES,
                       rk4_batch, rk4_program)
@@ -55,9 +55,9 @@ class GAResult:
     fast: dict                     #: the best flight in the GA's RK4: status, t_f, terminal errors, max q*alpha
     summary: dict                  #: terminal_summary of the RK4 trajectory, plus GA fields
     trajectory: dict               #: trajectory columns of the RK4 flight
-    reflight: dict                 #: the best re-flown at rtol 1e-10 to h_f (terminal_summary + status)
+    reflight: dict                 #: the best re-flown at rtol 1e-10 to the same final time (terminal_summary)
     reflight_trajectory: dict
-    resim: dict                    #: same-time divergence RK4 vs rtol 1e-10 (Solution.resim keys)
+    resim: dict                    #: same-time divergence RK4 vs rtol 1e-10 (Solution.resim keys, + "flight")
     history: list = field(default_factory=list)      #: best fitness per generation
     archive: dict = field(default_factory=dict)      #: every evaluation: X, F, terminal figures
     notable: dict = field(default_factory=dict)      #: best within q*alpha, best within terminal tolerances
@@ -180,8 +180,7 @@ def run_ga(problem: Problem, pop_size: int = 50, n_gen: int = 100, seed: int = 1
     summ.update(status=STATUS_NAMES[int(r[R_STATUS])], fitness=best_f, n_evals=int(arch["F"].size),
                 wall_time_s=wall, params=program_dict(x))
     ctl = ProgramAlpha(P, saturated=False)
-    resim = divergence(prob, t, y, ctl, float(t[-1]), P=P, tab=tab)
-    refl, refl_traj = reflight(prob, ctl, P=P, tab=tab)
+    resim, refl, refl_traj = resimulate_baseline(prob, t, y, ctl, float(t[-1]), P=P, tab=tab)
 
     # Notable individuals from the whole archive (honest context for the penalised optimum).
     notable = {}

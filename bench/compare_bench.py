@@ -1,0 +1,133 @@
+#!/usr/bin/env python3
+"""Benchmark (not a test): the methods' wall times side by side, in one run, on one problem and machine.
+
+    python bench/compare_bench.py                  # default problem; network paper + dynamic, GA 50 x 100, collocation
+    python bench/compare_bench.py --repeats 3      # median of 3 timed runs per method
+    python bench/compare_bench.py --ga-population 20 --ga-generations 20 --skip paper
+
+Each method is timed on its own computation, without the continuous re-simulation check:
+  network-<mode>  solver.solve with options.resimulate = False (one untimed warm-up loads the Numba cache)
+  GA              solver.baselines.ga.run_ga: pymoo's GA, each flight a Numba RK4 (an untimed flight compiles it)
+  collocation     solver.baselines.collocation.solve_collocation from the crude "linear" guess only:
+                  building the NLPs, the q*alpha continuation (4x, 2x, 1x) and the exact-aero polish
+"method s" is that computation; "call s" the whole call (the GA's includes a compile check and its
+re-simulation, the collocation's its re-simulation). Ratios (of "method s") are to the network's dynamic mode (and to its paper mode) from the same run; absolute times sit next
+to them. The machine load (os.getloadavg) is recorded before and after: other processes on a 2-core machine
+inflate every number. Results: a table on stdout and bench/results/compare_bench.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+RESULTS = ROOT / "bench" / "results" / "compare_bench.json"
+
+
+def _time(fn, repeats: int):
+    times, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return times, out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--ga-population", type=int, default=50)
+    ap.add_argument("--ga-generations", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--skip", nargs="*", default=[], choices=["paper", "dynamic", "ga", "collocation"])
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    a = ap.parse_args(argv)
+
+    from solver import default_problem, solve
+    prob = default_problem()
+    load0 = os.getloadavg()
+    cases = []
+
+    for mode in ("paper", "dynamic"):
+        if mode in a.skip:
+            continue
+        p = prob.replace(options={"mode": mode, "resimulate": False})
+        try:
+            solve(p)   # warm-up: Numba cache
+        except (ImportError, ModuleNotFoundError) as e:
+            cases.append(dict(method=f"network-{mode}", error=f"not available: {e}"))
+            continue
+        times, sol = _time(lambda: solve(p), a.repeats)
+        s = sol.summary
+        cases.append(dict(method=f"network-{mode}", wall_s=times, wall_median_s=statistics.median(times),
+                          method_s=times, method_median_s=statistics.median(times),
+                          sweep_s=s["solve_time_s"], evaluations=s["arcs_evaluated"], evaluations_kind="arcs",
+                          status=sol.status, flight_time_s=s["flight_time_s"],
+                          stage2_propellant_left_kg=s["stage2_propellant_left_kg"]))
+        print(f"network-{mode}: {statistics.median(times):.2f} s", flush=True)
+
+    if "ga" not in a.skip:
+        from solver.baselines.ga import run_ga
+        own = []
+
+        def one_ga():
+            g = run_ga(prob, a.ga_population, a.ga_generations, a.seed)
+            own.append(g.wall_time_s)   # run_ga's own clock: the optimisation, without compile and re-simulation
+            return g
+        times, ga = _time(one_ga, a.repeats)
+        cases.append(dict(method="GA", wall_s=times, wall_median_s=statistics.median(times), method_s=own,
+                          method_median_s=statistics.median(own),
+                          evaluations=ga.n_evals, evaluations_kind="flights", status=ga.summary["status"],
+                          flight_time_s=ga.summary["flight_time_s"], max_q_alpha=ga.summary["max_q_alpha"],
+                          population=a.ga_population, generations=a.ga_generations))
+        print(f"GA: {statistics.median(times):.2f} s (optimisation {ga.wall_time_s:.2f} s)", flush=True)
+
+    if "collocation" not in a.skip:
+        from solver.baselines.collocation import solve_collocation
+        own = []
+
+        def one_co():
+            c = solve_collocation(prob, guesses=("linear",))
+            own.append(c.wall_time_s)   # build + continuation + polish, without the re-simulation
+            return c
+        times, co = _time(one_co, a.repeats)
+        cases.append(dict(method="collocation", wall_s=times, wall_median_s=statistics.median(times), method_s=own,
+                          method_median_s=statistics.median(own), build_s=co.build_time_s, evaluations=co.iterations,
+                          evaluations_kind="IPOPT iterations", status=co.status, flight_time_s=co.t_f,
+                          stage2_propellant_left_kg=co.summary["stage2_propellant_left_kg"]))
+        print(f"collocation: {statistics.median(times):.2f} s ({co.status})", flush=True)
+
+    ref = {c["method"]: c.get("method_median_s") for c in cases}
+    dyn, pap = ref.get("network-dynamic"), ref.get("network-paper")
+    for c in cases:
+        w = c.get("method_median_s")
+        c["x_network_dynamic"] = w / dyn if w and dyn else None
+        c["x_network_paper"] = w / pap if w and pap else None
+
+    print()
+    print(f"{'method':<18} {'method s':>9} {'call s':>8} {'x dynamic':>10} {'x paper':>9}  {'evaluations':>22}  status")
+    for c in cases:
+        if "error" in c:
+            print(f"{c['method']:<18} {c['error']}")
+            continue
+        f = lambda v, fmt: "n/a" if v is None else format(v, fmt)
+        print(f"{c['method']:<18} {c['method_median_s']:9.2f} {c['wall_median_s']:8.2f} {f(c['x_network_dynamic'], '10.2f')} "
+              f"{f(c['x_network_paper'], '9.2f')}  {c['evaluations']:>12,} {c['evaluations_kind']:<17}  {c['status']}")
+    res = dict(when=time.strftime("%Y-%m-%dT%H:%M:%S%z"), python=platform.python_version(), machine=platform.machine(),
+               cpus=os.cpu_count(), loadavg_before=load0, loadavg_after=os.getloadavg(), repeats=a.repeats,
+               problem=prob.source, cases=cases)
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(res, indent=1))
+    print(f"\nwrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -2,9 +2,10 @@
 
 Starts the explorer in-process on a free loopback port, opens it in headless Chromium (Playwright), then
 repeatedly moves the W_t slider from Python (the same callback path as a drag in the browser; a lone
-change after a quiet spell is not debounced) and times two things: until the websocket frame carrying that request's result (its
-status line, pushed in the same server.atomic() flush as the new trajectory) arrives in the browser, and
-until the browser's DOM shows it (which adds the page's own render time: software WebGL here).
+change after a quiet spell is not debounced) and times: the result pushed with no browser connected;
+the websocket frame carrying that request's result (its status line, pushed in the same server.atomic()
+flush as the new trajectory) arriving in the browser; and the browser's DOM showing it (which adds the
+page's own render time: software WebGL here).
 
     python bench/explorer_latency.py                      # the explorer's default start problem
     python bench/explorer_latency.py --mode paper         # paper mode on its interactive grid

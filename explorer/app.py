@@ -228,7 +228,8 @@ class ExplorerApp:
         self.panels.set_progress(0.0, running=True)
         arcs = estimate_arcs(prob)
         if arcs is not None and arcs > LARGE_GRID_ARCS:
-            text = f"large grid: {arcs / 1e6:,.0f} M arcs (m x K x (n - 1), less the edges); this solve takes a while"
+            text = (f"large grid: up to {arcs / 1e6:,.0f} M arcs (m x K x (n - 1), less the edges); "
+                    "this solve takes a while")
             self.panels.set_warning(text)
             self.notify("Large grid", text, color="yellow")
         else:

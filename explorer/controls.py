@@ -70,7 +70,8 @@ class Controls:
 
     def build_solve(self) -> None:
         g = self.gui
-        self.auto = g.add_checkbox("Auto re-solve", True, hint="re-solve on any change (changes in quick succession: 150 ms after the last)")
+        self.auto = g.add_checkbox("Auto re-solve", True,
+                                   hint="re-solve on any change (changes in quick succession: 150 ms after the last)")
         self.solve_btn = g.add_button("Solve", icon="player-play", hint="solve now with the current values")
         self.cancel_btn = g.add_button("Cancel", color="red", icon="player-stop", hint="stop the running solve")
 

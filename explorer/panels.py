@@ -74,8 +74,8 @@ class Panels:
         head = "*(last good result; the newest one is not shown)*\n\n" if stale else ""
         table = "\n".join(f"| {_cell(k)} | {_cell(v)} |" for k, v in rows)
         resim = sol.resim.get("status", "")
-        self.summary.content = (f"{head}| quantity | value |\n|---|---|\n{table}\n| re-sim status | {_cell(resim)} |\n\n"
-                                f"{sol.message}")
+        self.summary.content = (f"{head}| quantity | value |\n|---|---|\n{table}\n"
+                                f"| re-sim status | {_cell(resim)} |\n\n{sol.message}")
 
     def set_legend(self, lo: float, hi: float, mode: str) -> None:
         fmt = (lambda v: "n/a") if not math.isfinite(lo) else (lambda v: f"{v:.4g}")

@@ -19,6 +19,7 @@ ARC_DESCENDS = 1      # r stops rising before the next layer
 ARC_STALLS = 2        # V collapsed
 ARC_TOO_LONG = 3      # no landing within MAX_STEPS steps
 ARC_DUPLICATE = 4     # the same flight as a less extreme control that was saturated throughout
+CTRL_CONTINUOUS = -2  # S_CTRL of a refined arc: its commanded alpha is S_ALPHA, not one of the control set
 LAND_TOL_M = 1e-3     # m, |r - r_next| accepted as landed
 MAX_STEPS = 4000
 V_MIN_M_S = 1.0       # m/s

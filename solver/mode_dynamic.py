@@ -12,8 +12,9 @@ import math
 import numpy as np
 
 from .grid import layer_radii
-from .kernels_dynamic import ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, dynamic_arcs, fly_arc
-from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_DV, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_BETA, S_CTRL,
+from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, CTRL_CONTINUOUS,
+                              dynamic_arcs, fly_arc)
+from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_DV, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG,
                      S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
 from .params import P_T1, P_T2, fast_atmosphere, pack
 from .problem import Problem
@@ -21,6 +22,7 @@ from .sweep import Layer
 
 SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
+REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 
 
 
@@ -161,6 +163,57 @@ class DynamicModel:
             return (x - lo) / span if span > 0 else np.zeros_like(x)
         return w.W_t * norm(t, True) + w.W_V * norm(dv, False) + w.W_gamma * norm(dg, False)
 
+    def refine(self, states: np.ndarray):
+        """Terminal refinement: adjust the commanded alpha of the path's last arcs, continuously within the
+        control span, so that the top-layer landing meets V_f and gamma_f. Every arc still lands on its
+        layer. Returns (states, info) or None when it is off or no arc sequence lands.
+        """
+        d, mi, opt = self.problem.dynamic, self.problem.mission, self.problem.options
+        n = states.shape[0]
+        N = min(d.refine_arcs, n - 1)
+        if N <= 0:
+            return None
+        j0 = n - 1 - N
+        x0 = states[j0 + 1:, S_ALPHA].copy()
+        tol_v = opt.speed_tolerance or 0.005
+        tol_g = opt.gamma_tolerance or 0.5 * math.pi / 180
+        span = d.control_span
+        rec = np.zeros((0, 8))
+
+        def fly(x):
+            rows = []
+            s = states[j0]
+            for i, a in enumerate(x):
+                res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], a, self.radii[j0 + 1 + i],
+                              self.P, *self.arc_tables, rec)
+                if res[0] != ARC_LANDED:
+                    return None
+                s = np.zeros_like(states[0])
+                s[:6] = res[1:7]
+                s[S_ALPHA], s[S_ALPHA_TRIM], s[S_QALPHA], s[S_DRAG], s[S_CTRL] = a, res[8], res[7], res[9], CTRL_CONTINUOUS
+                rows.append(s)
+            return np.array(rows)
+
+        def resid(x):
+            rows = fly(x)
+            reg = REFINE_REGULARISATION * (x - x0) / max(span, 1e-9)
+            if rows is None:
+                return np.concatenate([[1e3, 1e3], reg])
+            e = rows[-1]
+            return np.concatenate([[(e[S_V] - mi.v_f) / mi.v_f / tol_v, (e[S_GAMMA] - mi.gamma_f) / tol_g], reg])
+
+        from scipy.optimize import least_squares
+        fit = least_squares(resid, x0, bounds=(-span, span) if span > 0 else (-1e-9, 1e-9), diff_step=1e-3,
+                            xtol=1e-10, ftol=1e-10, max_nfev=200)
+        rows = fly(fit.x)
+        if rows is None:
+            return None
+        out = states.copy()
+        out[j0 + 1:] = rows
+        info = dict(arcs=int(N), max_change_deg=float(np.degrees(np.max(np.abs(fit.x - x0)))),
+                    evaluations=int(fit.nfev))
+        return out, info
+
     def waypoints(self, states: np.ndarray) -> dict:
         """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself."""
         rows = [np.array([[states[0, S_T], states[0, S_V], states[0, S_GAMMA], states[0, S_M], states[0, S_R],
@@ -168,7 +221,7 @@ class DynamicModel:
         cmd = []
         for k in range(1, states.shape[0]):
             s, e = states[k - 1], states[k]
-            ac = self.controls[int(e[S_CTRL])]
+            ac = e[S_ALPHA]   # the commanded alpha of the arc (a control of the set, or a refined one)
             rec = np.zeros((4000, 8))
             res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], ac, self.radii[k], self.P,
                           *self.arc_tables, rec)

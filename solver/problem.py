@@ -302,6 +302,7 @@ class DynamicSettings:
     dt_max_high: float = 2.0            #: s, largest RK4 step above high_altitude (smooth, drag-free flight)
     high_altitude: float = 100e3        #: m
     max_labels: int = 60000             #: cap on labels kept per layer
+    refine_arcs: int = 10               #: if no top label meets the tolerances, refine the last arcs' alpha (0: off)
 
     def __post_init__(self):
         _num("dynamic.layers", self.layers, 2, 10000, integer=True)
@@ -315,6 +316,7 @@ class DynamicSettings:
         _num("dynamic.dt_max_high", self.dt_max_high, 1e-3, 100)
         _num("dynamic.high_altitude", self.high_altitude, 0, 1e7)
         _num("dynamic.max_labels", self.max_labels, 1, 10_000_000, integer=True)
+        _num("dynamic.refine_arcs", self.refine_arcs, 0, 10000, integer=True)
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from .layout import COUNTER_NAMES, C_EVALUATED, C_FEASIBLE
+from .layout import COUNTER_NAMES, S_GAMMA, S_V
 from .params import P_M_BURNOUT2, P_T1, pack
 from .physics import flight_quantities
 from .problem import Problem
@@ -55,6 +55,17 @@ def _summary(problem: Problem, traj: dict, P) -> dict:
                 downrange_m=float(traj["downrange"][-1]))
 
 
+def _refine(model, states, mi, opt):
+    """The model's terminal refinement, kept only if it meets the tolerances."""
+    out = model.refine(states)
+    if out is None:
+        return None
+    e = out[0][-1]
+    ok = ((opt.speed_tolerance is None or abs(e[S_V] - mi.v_f) / mi.v_f <= opt.speed_tolerance)
+          and (opt.gamma_tolerance is None or abs(e[S_GAMMA] - mi.gamma_f) <= opt.gamma_tolerance))
+    return out if ok else None
+
+
 def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
     """Solve the layered network of `problem` and re-simulate the result.
 
@@ -90,6 +101,14 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
             status = "tolerance_not_met"
             msg = "no top-layer label is within the terminal tolerances; the closest one is reported"
     states, ids = backtrack(layers, j, idx)
+    refined = None
+    if status == "tolerance_not_met" and hasattr(model, "refine"):
+        refined = _refine(model, states, mi, opt)
+        if refined is not None:
+            states, info = refined
+            status = "optimal"
+            msg = (f"the network's closest top label missed the terminal tolerances; refining the commanded alpha "
+                   f"of its last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
     wp = model.waypoints(states)
     traj = build_trajectory(problem, wp)
     P, _ = pack(problem)
@@ -102,6 +121,7 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
     summary.update(mode=opt.mode, solve_time_s=t_sweep, total_time_s=t_total, arcs_evaluated=cnt["evaluated"],
                    arcs_feasible=cnt["feasible"], arcs_per_s=cnt["evaluated"] / t_sweep if t_sweep > 0 else math.nan,
                    labels_reached=int(np.isfinite(labels).sum()), layers_done=len(layers), goal_layer=j,
-                   goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]))
+                   goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]),
+                   refined=refined is not None, refinement=refined[1] if refined is not None else {})
     return Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
                     labels=labels, parent=parent, positions=pos, path=ids)

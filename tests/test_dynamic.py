@@ -105,3 +105,22 @@ def test_trajectory_is_continuous_flight(default_dynamic):
     k = np.searchsorted(tr["t"], t1)
     drop = tr["m"][k - 1] - tr["m"][k + 1]
     assert drop > default_dynamic.problem.vehicle.stages[0].inert_mass
+
+
+def test_terminal_refinement_on_a_coarse_grid():
+    """A coarse network whose closest top label misses: refining its last arcs meets the tolerances."""
+    prob = default_problem(dynamic=dict(layers=50, gamma_bins=96, n_controls=11))
+    sol = solve(prob)
+    s = sol.summary
+    assert sol.status == "optimal"
+    assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
+    if s["refined"]:
+        assert "refining" in sol.message
+        assert 0 < s["refinement"]["arcs"] <= prob.dynamic.refine_arcs
+        assert s["refinement"]["max_change_deg"] <= 20.0
+    # Refined or not, the stored trajectory is flight: the re-simulation agrees.
+    assert abs(sol.resim["final_dV_rel"]) <= 0.005
+    assert s["max_q_alpha"] <= prob.constraints.q_alpha_max * (1 + 1e-9)
+    off = solve(prob.replace(dynamic={"refine_arcs": 0}))
+    if s["refined"]:
+        assert off.status == "tolerance_not_met"

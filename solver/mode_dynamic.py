@@ -23,6 +23,7 @@ from .sweep import Layer
 SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
+REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
 
 
 
@@ -204,14 +205,15 @@ class DynamicModel:
 
         from scipy.optimize import least_squares
         fit = least_squares(resid, x0, bounds=(-span, span) if span > 0 else (-1e-9, 1e-9), diff_step=1e-3,
-                            xtol=1e-10, ftol=1e-10, max_nfev=200)
-        rows = fly(fit.x)
+                            xtol=1e-6, ftol=1e-6, max_nfev=REFINE_MAX_EVALUATIONS)
+        fit_x, evals = fit.x, fit.nfev
+        rows = fly(fit_x)
         if rows is None:
             return None
         out = states.copy()
         out[j0 + 1:] = rows
-        info = dict(arcs=int(N), max_change_deg=float(np.degrees(np.max(np.abs(fit.x - x0)))),
-                    evaluations=int(fit.nfev))
+        info = dict(arcs=int(N), max_change_deg=float(np.degrees(np.max(np.abs(fit_x - x0)))),
+                    path_flights=int(evals))
         return out, info
 
     def waypoints(self, states: np.ndarray) -> dict:

@@ -106,16 +106,19 @@ def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=N
             y[2] -= P[P_DROP1]
         stage = stage_at(0.5 * (a + b), P)
         te = None if t_eval is None else t_eval[(t_eval > a) & (t_eval <= b)]
+        # The segment's end is always evaluated, so the next segment starts exactly there.
+        te_run = None if te is None else np.union1d(te, [b])
         sol = solve_ivp(_rhs_factory(control, P, tab, stage), (a, b), y, method="DOP853", rtol=RTOL, atol=ATOL,
-                        t_eval=te if te is None or te.size else None, events=events, max_step=max_step,
-                        dense_output=False)
+                        t_eval=te_run, events=events, max_step=max_step, dense_output=False)
         sy = np.asarray(sol.y, float).reshape(y.size, -1)
+        st = np.asarray(sol.t, float)
         if te is None:
-            ts.append(sol.t[1:])
+            ts.append(st[1:])
             ys.append(sy[:, 1:].T)
         else:
-            ts.append(np.asarray(sol.t, float))
-            ys.append(sy.T)
+            keep = np.isin(st, te)
+            ts.append(st[keep])
+            ys.append(sy[:, keep].T)
         if sol.status == 1:
             for k, name in enumerate(("impact", "stalled", "target_altitude")):
                 if k < len(sol.t_events) and sol.t_events[k].size:

@@ -91,12 +91,9 @@ class DynamicModel:
         ok = landed.copy()
         ok[landed] = self.can_reach_orbit_speed(cand[landed])
         key = self.arc_key(prev.p, cand, ok, nc)
-        # The top layer propagates nothing further, so it keeps every landing: binning there would only
-        # throw away candidates for the goal.
-        top = j == self.n_layers - 1
-        best = np.flatnonzero(ok) if top else self.bin_winners(cand, ok, key)
+        best = self.bin_winners(cand, ok, key)
         cap = self.problem.dynamic.max_labels
-        if best.size > cap and not top:
+        if best.size > cap:
             best = best[np.argsort(key[best], kind="stable")[:cap]]
         dup = int(np.sum(status == ARC_DUPLICATE))
         counters[C_EVALUATED] += na - dup

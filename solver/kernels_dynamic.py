@@ -10,7 +10,7 @@ from .constants import NUMBA_OPTS
 from .layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T,
                      S_V)
 from .params import P_DROP1, P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_R0, P_T1, P_T2
-from .physics import eom_saturated
+from .physics import alpha_program, eom_saturated
 
 PAR_OPTS = dict(NUMBA_OPTS, parallel=True)
 
@@ -120,17 +120,19 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
 
 
 @njit(**PAR_OPTS)
-def dynamic_arcs(st_prev, n_prev, controls, order, r_next, cand, status, P, fa, aa, am, acl, acd):
+def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, status, P, fa, aa, am, acl, acd):
     """Fly every (label, control) pair of a layer; cand[a] gets the landed state of arc a = label*nc + c.
 
     order lists the control indices outward from alpha = 0, first one sign, then (after a -1) the other.
     Once an arc was saturated at the q*alpha or alpha limit throughout, the more extreme controls of that
-    sign fly the same arc; they are marked ARC_DUPLICATE instead of being flown again.
+    sign fly the same arc; they are marked ARC_DUPLICATE instead of being flown again. With on_program, a
+    control is an offset added to the eq 9 alpha program at the arc's start time.
     """
     nc = controls.shape[0]
     rec = np.zeros((0, 8))
     for k in prange(n_prev):
         s = st_prev[k]
+        base = alpha_program(s[S_T], P) if on_program else 0.0
         saturated = False
         for oi in range(order.shape[0]):
             c = order[oi]
@@ -141,13 +143,14 @@ def dynamic_arcs(st_prev, n_prev, controls, order, r_next, cand, status, P, fa, 
             if saturated:
                 status[a] = ARC_DUPLICATE
                 continue
-            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], controls[c], r_next, P,
+            ac = base + controls[c]
+            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], ac, r_next, P,
                           fa, aa, am, acl, acd, rec)
             status[a] = res[0]
             saturated = res[10] and controls[c] != 0.0
             o = cand[a]
             o[S_T], o[S_V], o[S_GAMMA], o[S_M], o[S_R], o[S_BETA] = res[1], res[2], res[3], res[4], res[5], res[6]
-            o[S_ALPHA] = controls[c]
+            o[S_ALPHA] = ac
             o[S_ALPHA_TRIM] = res[8]
             o[S_QALPHA] = res[7]
             o[S_LIFT] = 0.0

@@ -28,7 +28,8 @@ REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differenc
 
 
 def control_set(problem: Problem) -> np.ndarray:
-    """Commanded angles of attack (rad), denser near 0: span * sign(u) u^2 for u evenly in [-1, 1]."""
+    """Commanded angles of attack (rad), or offsets to the eq 9 program ("program_offset"), denser near 0:
+    span * sign(u) u^2 for u evenly in [-1, 1]."""
     d = problem.dynamic
     u = np.linspace(-1.0, 1.0, d.n_controls) if d.n_controls > 1 else np.zeros(1)
     return d.control_span * np.sign(u) * u * u
@@ -55,8 +56,6 @@ class DynamicModel:
     saturated_controls = True   # the commanded alpha is clipped at the q*alpha boundary in flight
 
     def __init__(self, problem: Problem):
-        if problem.dynamic.control_set != "absolute":
-            raise NotImplementedError("dynamic.control_set 'program_offset' is not built yet")
         self.problem = problem
         self.P, self.tab = pack(problem)
         d = problem.dynamic
@@ -64,6 +63,7 @@ class DynamicModel:
         self.n_layers = d.layers
         self.controls = control_set(problem)
         self.order = control_order(self.controls)
+        self.on_program = problem.dynamic.control_set == "program_offset"
         t = self.tab
         self.arc_tables = (fast_atmosphere(t), t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd)
         self.n_gamma = d.gamma_bins
@@ -85,8 +85,8 @@ class DynamicModel:
         na = nprev * nc
         cand = np.empty((na, prev.state.shape[1]))
         status = np.empty(na, np.int64)
-        dynamic_arcs(prev.state, nprev, self.controls, self.order, self.radii[j], cand, status, self.P,
-                     *self.arc_tables)
+        dynamic_arcs(prev.state, nprev, self.controls, self.order, self.on_program, self.radii[j], cand, status,
+                     self.P, *self.arc_tables)
         landed = status == ARC_LANDED
         ok = landed.copy()
         ok[landed] = self.can_reach_orbit_speed(cand[landed])
@@ -162,8 +162,8 @@ class DynamicModel:
         return w.W_t * norm(t, True) + w.W_V * norm(dv, False) + w.W_gamma * norm(dg, False)
 
     def refine(self, states: np.ndarray):
-        """Terminal refinement: adjust the commanded alpha of the path's last arcs, continuously within the
-        control span, so that the top-layer landing meets V_f and gamma_f. Every arc still lands on its
+        """Terminal refinement: adjust the commanded alpha of the path's last arcs, continuously within
+        +-alpha_max, so that the top-layer landing meets V_f and gamma_f. Every arc still lands on its
         layer. Returns (states, info) or None when it is off or no arc sequence lands.
         """
         d, mi, opt = self.problem.dynamic, self.problem.mission, self.problem.options
@@ -175,7 +175,7 @@ class DynamicModel:
         x0 = states[j0 + 1:, S_ALPHA].copy()
         tol_v = opt.speed_tolerance or 0.005
         tol_g = opt.gamma_tolerance or 0.5 * math.pi / 180
-        span = d.control_span
+        span = self.problem.constraints.alpha_max   # the refined alpha may take any allowed value
         rec = np.zeros((0, 8))
 
         def fly(x):

@@ -124,3 +124,24 @@ def test_terminal_refinement_on_a_coarse_grid():
     off = solve(prob.replace(dynamic={"refine_arcs": 0}))
     if s["refined"]:
         assert off.status == "tolerance_not_met"
+
+
+def test_program_offset_controls_follow_the_alpha_program():
+    """With offsets around eq 9, the commanded alpha of every arc is the program at its start plus a control."""
+    from solver.mode_dynamic import control_set
+    from solver.physics import alpha_program
+    prob = default_problem(options=dict(resimulate=False, speed_tolerance=None, gamma_tolerance=None),
+                           dynamic=dict(layers=30, control_set="program_offset", control_span=4 * DEG, n_controls=5,
+                                        refine_arcs=0))
+    sol = solve(prob)
+    assert sol.status == "optimal"
+    model = DynamicModel(prob)
+    offsets = control_set(prob)
+    tr = sol.trajectory
+    starts = np.flatnonzero(np.r_[True, np.diff(tr["alpha_cmd"]) != 0])
+    for k in starts[:-1]:
+        base = alpha_program(tr["t"][k], model.P)
+        assert np.min(np.abs(tr["alpha_cmd"][k] - base - offsets)) < 1e-12
+    # A different program steers a different search.
+    other = solve(prob.replace(alpha_program={"alpha_max": 10 * DEG}))
+    assert other.trajectory["t"][-1] != tr["t"][-1]

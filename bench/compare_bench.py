@@ -18,9 +18,7 @@ inflate every number. Results: a table on stdout and bench/results/compare_bench
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -28,6 +26,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+from results_io import write_results  # noqa: E402
 RESULTS = ROOT / "bench" / "results" / "compare_bench.json"
 
 
@@ -120,11 +120,7 @@ def main(argv=None) -> int:
         f = lambda v, fmt: "n/a" if v is None else format(v, fmt)
         print(f"{c['method']:<18} {c['method_median_s']:9.2f} {c['wall_median_s']:8.2f} {f(c['x_network_dynamic'], '10.2f')} "
               f"{f(c['x_network_paper'], '9.2f')}  {c['evaluations']:>12,} {c['evaluations_kind']:<17}  {c['status']}")
-    res = dict(when=time.strftime("%Y-%m-%dT%H:%M:%S%z"), python=platform.python_version(), machine=platform.machine(),
-               cpus=os.cpu_count(), loadavg_before=load0, loadavg_after=os.getloadavg(), repeats=a.repeats,
-               problem=prob.source, cases=cases)
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(res, indent=1))
+    write_results(a.out, load0, repeats=a.repeats, problem=prob.source, cases=cases)
     print(f"\nwrote {a.out}")
     return 0
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import statistics
 import subprocess
@@ -31,6 +30,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from results_io import write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results" / "solve_bench.json"
@@ -215,11 +217,8 @@ def main(argv=None) -> int:
     table = fmt_table(cases, comp)
     print(table)
     print(f"\nload average (1 min) before / after: {load0[0]:.2f} / {load1[0]:.2f} on {os.cpu_count()} CPUs")
-    out = dict(when=time.strftime("%Y-%m-%dT%H:%M:%S%z"), python=platform.python_version(), machine=platform.machine(),
-               cpus=os.cpu_count(), loadavg_before=load0, loadavg_after=load1, repeats=args.repeats,
-               cases=cases, compile=comp, note="re-simulation off; solve_s = summary['solve_time_s'] (the sweep)")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=1))
+    write_results(args.out, load0, repeats=args.repeats, cases=cases, compile=comp,
+                  note="re-simulation off; solve_s = summary['solve_time_s'] (the sweep)")
     print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
     return 0
 

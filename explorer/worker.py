@@ -131,10 +131,11 @@ class SolveWorker:
             try:
                 if self._on_start is not None:
                     self._on_start(req)
-                cb = None
                 if self._on_layer is not None:
                     def cb(j, p, reached, state, _req=req):
                         self._on_layer(_req, j, p, reached, state)
+                else:
+                    cb = None
                 sol = self._solve_fn(req.problem, cb, cancel)
             except Exception as e:    # noqa: BLE001 -- any solver failure is reported, never kills the thread
                 err = e

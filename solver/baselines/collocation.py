@@ -299,7 +299,6 @@ def _guess_from_flight(nlp: _NLP, t_fl, y_fl, alpha_fl, tf: float) -> dict:
             m1 = X[0][2, -1] * SCALE[2] - nlp.problem.vehicle.stages[0].inert_mass
             Xi[2] = (m1 - s2.mass_flow * (t - nlp.t1)) / SCALE[2]
         n = nlp.n[ph]
-        tk = t[: n * (DEGREE + 1)].reshape(n, DEGREE + 1)[:, 0]
         tk_q = tq[: n * (DEGREE + 1)].reshape(n, DEGREE + 1)[:, 0]
         U.append(np.interp(tk_q, tt, aa))
         X.append(Xi)

@@ -154,5 +154,5 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
             o[S_ALPHA_TRIM] = res[8]
             o[S_QALPHA] = res[7]
             o[S_LIFT] = 0.0
-            o[S_DRAG] = res[9]
+            o[S_DRAG] = 0.0
             o[S_CTRL] = c

@@ -1,9 +1,11 @@
 """The `dynamic` arc model: every arc is integrated flight, labels are binned by (gamma, V) per layer.
 
-The label p of a binned label is its arrival time t (s): within a bin, the earliest arrival wins, since
-at equal (r, V, gamma) it has burnt the least propellant. The weights act where they keep a meaning in an
-altitude-layered network (MODEL.md): in the goal's selection, trading arrival time (W_t) against terminal
-speed (W_V) and flight-path-angle (W_gamma) accuracy, each normalised over the candidates as eq 27 does.
+The weights keep a meaning that survives an altitude-layered network (MODEL.md, docs/MODES.md):
+- a label is the parent's label plus eq 26's terms at the landing with fixed normalisers and the absolute
+  arrival time, W_V |V_f - V| / V_f + W_gamma |gamma_f - gamma| / 90 deg + W_t t / t2; each bin keeps its
+  smallest label;
+- the goal among the top labels within the tolerances trades arrival time (W_t) against terminal speed
+  (W_V) and flight-path-angle (W_gamma) accuracy, each normalised over the candidates as eq 27 does.
 """
 from __future__ import annotations
 
@@ -14,8 +16,8 @@ import numpy as np
 from .grid import layer_radii
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, CTRL_CONTINUOUS,
                               dynamic_arcs, fly_arc)
-from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_DV, C_PRUNED_CLIMB, C_PRUNED_STALL, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG,
-                     S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
+from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_STALL,
+                     S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
 from .params import P_T1, P_T2, fast_atmosphere, pack
 from .problem import Problem
 from .sweep import Layer
@@ -24,7 +26,6 @@ SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
-
 
 
 def control_set(problem: Problem) -> np.ndarray:
@@ -72,7 +73,7 @@ class DynamicModel:
     def first_layer(self) -> Layer:
         mi = self.problem.mission
         lay = Layer.empty(1)
-        lay.p[0] = mi.t0
+        lay.p[0] = 0.0
         s = lay.state[0]
         s[S_T], s[S_V], s[S_GAMMA] = mi.t0, mi.initial_speed, mi.gamma0
         s[S_M], s[S_R], s[S_BETA] = self.problem.vehicle.liftoff_mass, self.radii[0], mi.beta0
@@ -188,7 +189,8 @@ class DynamicModel:
                     return None
                 s = np.zeros_like(states[0])
                 s[:6] = res[1:7]
-                s[S_ALPHA], s[S_ALPHA_TRIM], s[S_QALPHA], s[S_DRAG], s[S_CTRL] = a, res[8], res[7], res[9], CTRL_CONTINUOUS
+                s[S_ALPHA], s[S_ALPHA_TRIM], s[S_QALPHA] = a, res[8], res[7]
+                s[S_CTRL] = CTRL_CONTINUOUS
                 rows.append(s)
             return np.array(rows)
 

@@ -7,7 +7,7 @@ S_M = 3          # kg
 S_R = 4          # m, radius
 S_BETA = 5       # rad, range angle
 S_ALPHA = 6      # rad, the control on the arc that reached this label
-S_ALPHA_TRIM = 7  # rad, paper mode: the trim alpha the arc's geometry demands (else = S_ALPHA)
+S_ALPHA_TRIM = 7  # rad, paper: the trim alpha the arc's geometry demands; dynamic: the alpha flown at its start
 S_QALPHA = 8     # Pa rad, largest |q alpha| on the arc
 S_LIFT = 9       # N, paper mode: the lift the arc demands (else lift at the label)
 S_DRAG = 10      # N, drag used on the arc

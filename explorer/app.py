@@ -19,7 +19,7 @@ from pathlib import Path
 import numba
 import viser
 
-from solver import Problem, ProblemError, solve
+from solver import Problem, ProblemError, resimulate_solution, solve
 from solver.layout import S_BETA, S_R
 
 from .controls import INTERACTIVE, PAPER_GRID, Controls, describe
@@ -54,23 +54,28 @@ def estimate_arcs(problem: Problem) -> int | None:
     return (g.n - 1) * (K * g.m - K * (K - 1) // 2)
 
 
+RESIM_PENDING = "pending: re-simulating"
+
+
 def solve_robust(problem: Problem, on_layer=None, cancel=None):
-    """solve() on SOLVER_THREADS threads; if it raises anywhere but in the model (e.g. the re-simulation),
-    solve again without the re-simulation: it checks the result, and failing must not hide the trajectory.
-    """
+    """solve() on SOLVER_THREADS threads, without the re-simulation: `finish_resim` adds it once the
+    trajectory is on screen, so a slider change shows the new ascent sooner."""
     numba.set_num_threads(SOLVER_THREADS)   # per calling thread: this is the worker's
-    try:
+    if not problem.options.resimulate:
         return solve(problem, on_layer=on_layer, cancel=cancel)
-    except (ImportError, ProblemError):
-        raise
-    except Exception as e:   # noqa: BLE001
-        if not problem.options.resimulate:
-            raise
-        print(f"explorer: solve raised {type(e).__name__}: {e}; solving again without the re-simulation",
-              file=sys.stderr)
-        sol = solve(problem.replace(options={"resimulate": False}), cancel=cancel)
-        why = f"re-simulation failed ({type(e).__name__}: {e})"
-        return dataclasses.replace(sol, problem=problem, resim={"status": why})
+    sol = solve(problem.replace(options={"resimulate": False}), on_layer=on_layer, cancel=cancel)
+    return dataclasses.replace(sol, problem=problem, resim={"status": RESIM_PENDING})
+
+
+def finish_resim(sol):
+    """The re-simulation of a solution solve_robust returned; a failure is reported, never raised."""
+    if sol.resim.get("status") != RESIM_PENDING:
+        return sol
+    try:
+        return resimulate_solution(sol)
+    except Exception as e:   # noqa: BLE001 -- a failed check must not hide the trajectory
+        print(f"explorer: re-simulation raised {type(e).__name__}: {e}", file=sys.stderr)
+        return dataclasses.replace(sol, resim={"status": f"re-simulation failed ({type(e).__name__}: {e})"})
 
 
 def port_is_free(host: str, port: int) -> bool:
@@ -135,7 +140,7 @@ class ExplorerApp:
         self._camera_defaults()
         from .worker import SolveWorker
         self.worker = SolveWorker(solve_robust, on_start=self._on_start, on_layer=self._on_layer,
-                                  on_done=self._on_done)
+                                  on_done=self._on_done, finish_fn=finish_resim)
         self.worker.start()
         self.request_solve(debounce=False)
         return self
@@ -279,7 +284,8 @@ class ExplorerApp:
             self.panels.set_status(f"{head}: {sol.message}. The grey trajectory is the last good one.")
         self.panels.set_progress(1.0 if sol.status != "cancelled" else s.get("layers_done", 0) / n_layers(sol.problem),
                                  running=False)
-        self.done_at = (req.id, time.perf_counter())   # for bench/explorer_latency.py
+        if self.done_at[0] != req.id:   # the first push of a request: its trajectory (bench/explorer_latency.py)
+            self.done_at = (req.id, time.perf_counter())
 
     def _show_error(self, req, err) -> None:
         if isinstance(err, ImportError):

@@ -30,11 +30,14 @@ class SolveWorker:
     Hooks (all called on the worker thread):
       on_start(req); on_layer(req, j, p_j, reached_j, state_j);
       on_done(req, solution, error) -- exactly one of solution / error is not None.
+    finish_fn(solution) -> solution, if given, runs after the first on_done (the trajectory is on screen by
+    then) and its result is delivered by a second on_done: slow checks such as the re-simulation follow.
     """
 
-    def __init__(self, solve_fn: Callable, *, on_start=None, on_layer=None, on_done=None,
+    def __init__(self, solve_fn: Callable, *, on_start=None, on_layer=None, on_done=None, finish_fn=None,
                  debounce_s: float = DEBOUNCE_S):
         self._solve_fn = solve_fn
+        self._finish_fn = finish_fn
         self._on_start, self._on_layer, self._on_done = on_start, on_layer, on_done
         self.debounce_s = debounce_s
         self._cond = threading.Condition()
@@ -142,6 +145,10 @@ class SolveWorker:
             try:
                 if not self._superseded() and self._on_done is not None:
                     self._on_done(req, sol, err)
+                    if err is None and self._finish_fn is not None and not self._superseded():
+                        full = self._finish_fn(sol)
+                        if full is not sol and not self._superseded():
+                            self._on_done(req, full, None)
                     self.completed += 1
             except Exception as e:    # noqa: BLE001 -- a display error must not kill the worker
                 print(f"explorer: result display failed: {type(e).__name__}: {e}")

@@ -5,7 +5,7 @@ The public API: load a Problem, solve it, read the Solution.
 from .problem import (AlphaProgram, Constraints, DynamicSettings, Grid, Mission, Options, Problem, ProblemError,
                       Vehicle, Weights, default_problem, load_problem)
 from .solution import Solution, summary_rows
-from .solve import solve
+from .solve import resimulate_solution, solve
 
 __all__ = ["AlphaProgram", "Constraints", "DynamicSettings", "Grid", "Mission", "Options", "Problem", "ProblemError",
-           "Solution", "Vehicle", "Weights", "default_problem", "load_problem", "solve", "summary_rows"]
+           "Solution", "Vehicle", "Weights", "default_problem", "load_problem", "resimulate_solution", "solve", "summary_rows"]

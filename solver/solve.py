@@ -1,6 +1,7 @@
 """The public solve call: Problem -> sweep -> goal -> backtrack -> trajectory, re-simulation -> Solution."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -53,6 +54,12 @@ def _summary(problem: Problem, traj: dict, P) -> dict:
                 dgamma_deg=math.degrees(g_f - mi.gamma_f), max_q_pa=float(np.max(traj["q"])),
                 max_q_alpha=float(np.max(np.abs(traj["q_alpha"]))), q_alpha_limit=problem.constraints.q_alpha_max,
                 downrange_m=float(traj["downrange"][-1]))
+
+
+def resimulate_solution(sol: Solution) -> Solution:
+    """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
+    saturated = sol.problem.options.mode == "dynamic"   # the dynamic mode's controls are clipped in flight
+    return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, saturated))
 
 
 def _refine(model, states, mi, opt):

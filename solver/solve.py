@@ -16,13 +16,18 @@ from .solution import Solution
 from .sweep import backtrack, best_in_highest_layer, run_sweep, select_goal, stack_field
 
 
+def model_class(mode: str):
+    """The arc model class of a mode."""
+    if mode == "paper":
+        from .mode_paper import PaperModel
+        return PaperModel
+    from .mode_dynamic import DynamicModel
+    return DynamicModel
+
+
 def make_model(problem: Problem):
     """The arc model of the problem's mode."""
-    if problem.options.mode == "paper":
-        from .mode_paper import PaperModel
-        return PaperModel(problem)
-    from .mode_dynamic import DynamicModel
-    return DynamicModel(problem)
+    return model_class(problem.options.mode)(problem)
 
 
 def build_trajectory(problem: Problem, wp: dict) -> dict:
@@ -58,7 +63,7 @@ def _summary(problem: Problem, traj: dict, P) -> dict:
 
 def resimulate_solution(sol: Solution) -> Solution:
     """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
-    saturated = sol.problem.options.mode == "dynamic"   # the dynamic mode's controls are clipped in flight
+    saturated = model_class(sol.problem.options.mode).saturated_controls
     return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, saturated))
 
 

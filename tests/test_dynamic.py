@@ -145,3 +145,12 @@ def test_program_offset_controls_follow_the_alpha_program():
     # A different program steers a different search.
     other = solve(prob.replace(alpha_program={"alpha_max": 10 * DEG}))
     assert other.trajectory["t"][-1] != tr["t"][-1]
+
+
+def test_resimulate_solution_matches_the_inline_resimulation():
+    from solver import resimulate_solution
+    prob = default_problem(dynamic=dict(layers=30, gamma_bins=64, n_controls=7))
+    full = solve(prob)
+    late = resimulate_solution(solve(prob.replace(options={"resimulate": False})))
+    for k in ("final_dV_m_s", "final_dh_m", "max_dV_m_s"):
+        assert late.resim[k] == pytest.approx(full.resim[k], rel=1e-12, abs=1e-12)

@@ -10,47 +10,13 @@ from .constants import NUMBA_OPTS
 from .layout import (C_EVALUATED, C_FEASIBLE, C_PRUNED_QALPHA, C_PRUNED_STALL, C_PRUNED_TRIM, S_ALPHA, S_ALPHA_TRIM,
                      S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T, S_V)
 from .params import (P_AMAX, P_DROP1, P_GF, P_MU, P_QAMAX, P_S, P_T1, P_T2, P_TRIM, P_VF, P_WG, P_WT, P_WV)
-from .physics import _bracket, alpha_program, thrust_mdot
+from .physics import _bracket, alpha_program, coeff_at, invert_at, thrust_mdot
 
 PAR_OPTS = dict(NUMBA_OPTS, parallel=True)
 COST_ABSOLUTE, COST_SIGNED, COST_CHORD = 0, 1, 2
 COST_KINDS = {"absolute": COST_ABSOLUTE, "signed": COST_SIGNED, "chord": COST_CHORD}
 TINY = 1e-300
 NODE_CHUNK = 64     # nodes per parallel work item
-
-
-@njit(**NUMBA_OPTS)
-def invert_at(cl, km, wm, aero_alpha, aero_cl):
-    """Trim alpha for cl at a Mach bracket, clamped to the table.
-
-    Returns (alpha, clamped, ka, wa): the alpha bracket is reused to read C_D without a second search.
-    """
-    na = aero_alpha.shape[0]
-    c_lo = (1 - wm) * aero_cl[0, km] + wm * aero_cl[0, km + 1]
-    c_hi = (1 - wm) * aero_cl[na - 1, km] + wm * aero_cl[na - 1, km + 1]
-    if cl <= c_lo:
-        return aero_alpha[0], True, 0, 0.0
-    if cl >= c_hi:
-        return aero_alpha[na - 1], True, na - 2, 1.0
-    # C_L is close to linear in alpha: guess the bracket, then walk to it (same bracket as a bisection).
-    lo = int((cl - c_lo) / (c_hi - c_lo) * (na - 1))
-    lo = min(max(lo, 0), na - 2)
-    while lo > 0 and (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1] > cl:
-        lo -= 1
-    while lo < na - 2 and (1 - wm) * aero_cl[lo + 1, km] + wm * aero_cl[lo + 1, km + 1] <= cl:
-        lo += 1
-    hi = lo + 1
-    v0 = (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1]
-    v1 = (1 - wm) * aero_cl[hi, km] + wm * aero_cl[hi, km + 1]
-    wa = (cl - v0) / (v1 - v0)
-    return aero_alpha[lo] + wa * (aero_alpha[hi] - aero_alpha[lo]), False, lo, wa
-
-
-@njit(**NUMBA_OPTS)
-def coeff_at(ka, wa, km, wm, aero_c):
-    """A table coefficient at an (alpha, Mach) bracket."""
-    return ((1 - wa) * ((1 - wm) * aero_c[ka, km] + wm * aero_c[ka, km + 1])
-            + wa * ((1 - wm) * aero_c[ka + 1, km] + wm * aero_c[ka + 1, km + 1]))
 
 
 # Columns of the per-source table: what every arc leaving a node shares.

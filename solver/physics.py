@@ -90,42 +90,53 @@ def _bracket(x, grid):
 
 
 @njit(**NUMBA_OPTS)
+def invert_at(cl, km, wm, aero_alpha, aero_cl):
+    """Trim alpha for cl at a Mach bracket, clamped to the table.
+
+    Returns (alpha, clamped, ka, wa): the alpha bracket is reused to read C_D without a second search.
+    """
+    na = aero_alpha.shape[0]
+    c_lo = (1 - wm) * aero_cl[0, km] + wm * aero_cl[0, km + 1]
+    c_hi = (1 - wm) * aero_cl[na - 1, km] + wm * aero_cl[na - 1, km + 1]
+    if cl <= c_lo:
+        return aero_alpha[0], cl < c_lo, 0, 0.0
+    if cl >= c_hi:
+        return aero_alpha[na - 1], cl > c_hi, na - 2, 1.0
+    # C_L is close to linear in alpha: guess the bracket, then walk to it (same bracket as a bisection).
+    lo = int((cl - c_lo) / (c_hi - c_lo) * (na - 1))
+    lo = min(max(lo, 0), na - 2)
+    while lo > 0 and (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1] > cl:
+        lo -= 1
+    while lo < na - 2 and (1 - wm) * aero_cl[lo + 1, km] + wm * aero_cl[lo + 1, km + 1] <= cl:
+        lo += 1
+    hi = lo + 1
+    v0 = (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1]
+    v1 = (1 - wm) * aero_cl[hi, km] + wm * aero_cl[hi, km + 1]
+    wa = (cl - v0) / (v1 - v0)
+    return aero_alpha[lo] + wa * (aero_alpha[hi] - aero_alpha[lo]), False, lo, wa
+
+
+@njit(**NUMBA_OPTS)
+def coeff_at(ka, wa, km, wm, aero_c):
+    """A table coefficient at an (alpha, Mach) bracket."""
+    return ((1 - wa) * ((1 - wm) * aero_c[ka, km] + wm * aero_c[ka, km + 1])
+            + wa * ((1 - wm) * aero_c[ka + 1, km] + wm * aero_c[ka + 1, km + 1]))
+
+
+@njit(**NUMBA_OPTS)
 def aero_coeffs(alpha, mach, aero_alpha, aero_mach, aero_cl, aero_cd):
     """(C_L, C_D) at (alpha rad, Mach), bilinear, clamped to the table."""
     ka, wa = _bracket(alpha, aero_alpha)
     km, wm = _bracket(mach, aero_mach)
-    c00, c01 = aero_cl[ka, km], aero_cl[ka, km + 1]
-    c10, c11 = aero_cl[ka + 1, km], aero_cl[ka + 1, km + 1]
-    cl = (1 - wa) * ((1 - wm) * c00 + wm * c01) + wa * ((1 - wm) * c10 + wm * c11)
-    d00, d01 = aero_cd[ka, km], aero_cd[ka, km + 1]
-    d10, d11 = aero_cd[ka + 1, km], aero_cd[ka + 1, km + 1]
-    cd = (1 - wa) * ((1 - wm) * d00 + wm * d01) + wa * ((1 - wm) * d10 + wm * d11)
-    return cl, cd
+    return coeff_at(ka, wa, km, wm, aero_cl), coeff_at(ka, wa, km, wm, aero_cd)
 
 
 @njit(**NUMBA_OPTS)
 def invert_cl(cl, mach, aero_alpha, aero_mach, aero_cl):
     """alpha (rad) with C_L(alpha, Mach) = cl, clamped to the table; second value: True if clamped."""
     km, wm = _bracket(mach, aero_mach)
-    na = aero_alpha.shape[0]
-    lo_v = (1 - wm) * aero_cl[0, km] + wm * aero_cl[0, km + 1]
-    hi_v = (1 - wm) * aero_cl[na - 1, km] + wm * aero_cl[na - 1, km + 1]
-    if cl <= lo_v:
-        return aero_alpha[0], cl < lo_v
-    if cl >= hi_v:
-        return aero_alpha[na - 1], cl > hi_v
-    lo, hi = 0, na - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        v = (1 - wm) * aero_cl[mid, km] + wm * aero_cl[mid, km + 1]
-        if v <= cl:
-            lo = mid
-        else:
-            hi = mid
-    v0 = (1 - wm) * aero_cl[lo, km] + wm * aero_cl[lo, km + 1]
-    v1 = (1 - wm) * aero_cl[hi, km] + wm * aero_cl[hi, km + 1]
-    w = (cl - v0) / (v1 - v0)
-    return aero_alpha[lo] + w * (aero_alpha[hi] - aero_alpha[lo]), False
+    alpha, clamped, _, _ = invert_at(cl, km, wm, aero_alpha, aero_cl)
+    return alpha, clamped
 
 
 @njit(**NUMBA_OPTS)

@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from .layout import COUNTER_NAMES, S_GAMMA, S_V
-from .params import P_M_BURNOUT2, P_T1, pack
+from .params import P_M_BURNOUT2, P_T1
 from .physics import flight_quantities
 from .problem import Problem
 from .simulate import resimulate
@@ -123,8 +123,7 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
                    f"of its last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
     wp = model.waypoints(states)
     traj = build_trajectory(problem, wp)
-    P, _ = pack(problem)
-    summary = _summary(problem, traj, P)
+    summary = _summary(problem, traj, model.P)
     if status == "tolerance_not_met":
         msg += f" (V off by {100 * summary['dV_rel']:.2f} %, gamma off by {summary['dgamma_deg']:.2f} deg)"
     resim = resimulate(problem, traj, model.saturated_controls) if opt.resimulate else {"status": "off"}

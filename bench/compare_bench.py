@@ -31,9 +31,9 @@ RESULTS = ROOT / "bench" / "results" / "compare_bench.json"
 
 
 def case(prob, entry: dict, times: list, method_times: list, **extra) -> dict:
-    """The report's row of a method (explorer.report.method_row: status, errors, margin, evaluations, ...)
+    """The report's row of a method (solver.compare.method_row: status, errors, margin, evaluations, ...)
     with the timings: wall_s per call, method_s the method's own clock (without compile and re-simulation)."""
-    from explorer.report import method_row
+    from solver.compare import method_row
     entry = dict(entry, available=True, wall_total_s=statistics.median(times))
     return dict(method_row(prob, entry), wall_s=times, wall_median_s=statistics.median(times), method_s=method_times,
                 method_median_s=statistics.median(method_times), **extra)

@@ -28,9 +28,9 @@ COMPARE = ROOT / "bench" / "results" / "compare_bench.json"
 
 def grids() -> dict[str, dict]:
     """Grid name -> dynamic settings over the default problem's."""
-    from explorer.controls import INTERACTIVE
+    from solver import mode_class
     return {
-        "explorer": dict(INTERACTIVE["dynamic"]["dynamic"]),
+        "explorer": dict(mode_class("dynamic").interactive["dynamic"]),
         "default": {},
         "fewer bins": dict(gamma_bins=128),
         "fine speed": dict(speed_bin=25.0),

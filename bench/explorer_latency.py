@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from explorer.app import SOLVER_THREADS, ExplorerApp, start_problem  # noqa: E402
 from explorer.cli import build_parser  # noqa: E402
-from explorer.controls import describe  # noqa: E402
+from solver import mode_of  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking"]
@@ -106,7 +106,7 @@ def main() -> int:
     try:
         assert app.wait_idle(300), "the first solve did not finish"
         prob = app.last_solution.problem
-        print(f"problem: {describe(prob)}; first solve {app.last_solution.summary['total_time_s']:.2f} s "
+        print(f"problem: {mode_of(prob).describe(prob)}; first solve {app.last_solution.summary['total_time_s']:.2f} s "
               "(includes JIT loading)")
         alone = server_only(app, a.trials)
         with sync_playwright() as p:
@@ -147,7 +147,7 @@ def main() -> int:
     finally:
         app.stop()
     med = statistics.median(wire)
-    print(f"{len(lat)} slider changes, {describe(prob)}, viewport {a.size}, solver threads "
+    print(f"{len(lat)} slider changes, {mode_of(prob).describe(prob)}, viewport {a.size}, solver threads "
           f"{SOLVER_THREADS}, {'one shared set of cores' if a.no_pin else 'browser pinned to its own core(s)'}:")
     print(f"  no browser connected: pushed      median {statistics.median(alone):.3f} s, max {max(alone):.3f} s")
     print(f"  server pushed the result after   median {statistics.median(server):.3f} s "
@@ -158,7 +158,7 @@ def main() -> int:
     print(f"  shown in the page's DOM           median {statistics.median(lat):.3f} s, max {max(lat):.3f} s")
     if a.out is not None:
         from results_io import write_results
-        write_results(a.out, load, problem=describe(prob), viewport=a.size, solver_threads=SOLVER_THREADS,
+        write_results(a.out, load, problem=mode_of(prob).describe(prob), viewport=a.size, solver_threads=SOLVER_THREADS,
                       pinned=not a.no_pin, target_s=TARGET_S, no_browser_s=alone, server_pushed_s=server,
                       solve_s=solve_t, arrived_s=wire, dom_s=lat, arrived_median_s=med,
                       met=bool(med <= TARGET_S))
@@ -179,7 +179,7 @@ def server_only(app, trials: int) -> list[float]:
 def move_slider(app, value: float) -> tuple[int, float]:
     """Set the W_t slider (its on_update callback runs, as for a drag); (request id, the time it was set)."""
     t0 = time.perf_counter()
-    app.controls.w_t.value = value
+    app.controls.fields["weights.W_t"].handle.value = value
     return app.last_request_id, t0
 
 

@@ -19,7 +19,7 @@ def timed(fn, repeats: int):
 
 def write_results(path: Path, load_before, **fields) -> Path:
     """Write fields as JSON, after the time, Python, machine, CPU count and load average before/after."""
-    from solver.solution import atomic_write
+    from solver.network.solution import atomic_write
     head = dict(when=time.strftime("%Y-%m-%dT%H:%M:%S%z"), python=platform.python_version(),
                 machine=platform.machine(), cpus=os.cpu_count(), loadavg_before=load_before,
                 loadavg_after=os.getloadavg())

@@ -38,8 +38,8 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results" / "solve_bench.json"
 
 CASES = {
-    # explorer.controls.PAPER_GRID and INTERACTIVE["paper"], written out: importing them here would import the
-    # solver before child_compile times that import.
+    # The paper grid and PaperModel.interactive, written out: importing the solver here would import it before
+    # child_compile times that import.
     "paper_grid": dict(mode="paper", grid=dict(m=4000, n=200, K=300)),
     "interactive": dict(mode="paper", grid=dict(m=600, n=60, K=60)),
     "interactive_1t": dict(mode="paper", grid=dict(m=600, n=60, K=60), threads=1),   # same, one Numba thread
@@ -87,12 +87,8 @@ def child_case(name: str, repeats: int) -> dict:
     s = sol.summary
     arcs = int(s["arcs_evaluated"])
     t_med = statistics.median(sweeps)
-    if spec["mode"] == "paper":
-        g = prob.grid
-        size = dict(m=g.m, n=g.n, K=g.K)
-    else:
-        d = prob.dynamic
-        size = dict(layers=d.layers, ctl=d.n_controls, gbins=d.gamma_bins, vbin=d.speed_bin)
+    from solver import mode_of
+    size = mode_of(prob).describe(prob)
     return dict(case=name, mode=spec["mode"], size=size, repeats=repeats, first_call_s=t_first,
                 solve_s=sweeps, solve_median_s=t_med, wall_median_s=statistics.median(walls),
                 arcs_evaluated=arcs, arcs_feasible=int(s["arcs_feasible"]), labels_reached=int(s["labels_reached"]),
@@ -159,7 +155,7 @@ def fmt_table(cases: list[dict], comp: list[dict]) -> str:
         if "error" in c:
             lines.append(f"{c['case']:<15} error: {c['error']}")
             continue
-        size = ", ".join(f"{k}={v:g}" for k, v in c["size"].items())
+        size = c["size"]
         lines.append(f"{c['case']:<15} {c['mode']:<8} {c['numba_threads']:>3} {size:<38} {c['solve_median_s']:>11.3f} "
                      f"{c['first_call_s']:>8.2f} "
                      f"{c['arcs_evaluated']:>12,d} {c['arcs_per_s'] / 1e6:>7.2f} M {c['maxrss_mb']:>7.0f} "

@@ -4,7 +4,6 @@
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import os
@@ -20,15 +19,14 @@ from pathlib import Path
 import numba
 import viser
 
-from solver import Problem, ProblemError, resimulate_solution, solve
-from solver.layout import S_BETA, S_R
+from solver import Problem, ProblemError, flat_values, mode_of, resimulate_solution, solve
+from solver.model import schema
+from solver.network.layout import S_BETA, S_R
 
-from .controls import INTERACTIVE, PAPER_GRID, Controls, describe
+from .controls import Controls
 from .panels import Panels
 from .scene import DEFAULT_EXAGGERATION, LabelField, SceneView
 
-# None: open on the mode explorer.cli.problem_from_args gives (the vehicle file's). Set "dynamic" to open on it.
-DEFAULT_MODE: str | None = None
 LARGE_GRID_ARCS = 50e6          # warn before solving a grid with more arcs than this
 PUSH_INTERVAL_S = 0.1           # s, at most ~10 scene pushes a second while labels stream in
 GOOD = ("optimal", "tolerance_not_met")
@@ -41,18 +39,6 @@ SOLVER_THREADS = max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 2
 
 class PortInUse(OSError):
     pass
-
-
-def estimate_arcs(problem: Problem) -> int | None:
-    """Arcs a paper-mode solve evaluates: node i of a layer is fed by min(i + 1, K) nodes. None if unknown.
-
-    A dynamic-mode solve's arcs depend on how many bins fill up, which is not known before it runs.
-    """
-    g = problem.grid
-    if problem.options.mode != "paper":
-        return None
-    K = min(g.K, g.m)
-    return (g.n - 1) * (K * g.m - K * (K - 1) // 2)
 
 
 RESIM_PENDING = "pending: re-simulating"
@@ -188,10 +174,8 @@ class ExplorerApp:
         c.on_change(self._on_input)
         c.solve_btn.on_click(lambda e: self.request_solve(debounce=False, client=e.client))
         c.cancel_btn.on_click(self._on_cancel)
-        c.preset_fast.on_click(lambda e: self._preset(e, INTERACTIVE["paper"]["grid"]))
-        c.preset_paper.on_click(lambda e: self._preset(e, PAPER_GRID))
-        c.preset_dyn_fast.on_click(lambda e: self._preset_dynamic(e, INTERACTIVE["dynamic"]["dynamic"]))
-        c.preset_dyn_full.on_click(lambda e: self._preset_dynamic(e, None))
+        for button, mode, kind in c.presets:
+            button.on_click(lambda e, mode=mode, kind=kind: self._preset(e, mode, kind))
         c.vehicle.on_update(self._on_vehicle)
         c.exaggeration.on_update(lambda e: s.set_exaggeration(e.target.value))
         c.point_size.on_update(lambda e: s.set_point_size(1e3 * e.target.value))
@@ -201,19 +185,18 @@ class ExplorerApp:
         c.record_btn.on_click(self._on_record)
         self.server.on_client_connect(self._on_connect)
 
-    def _preset(self, event, grid: dict) -> None:
-        self.controls.set_grid(**grid)
-        self._on_input(event)
-
-    def _preset_dynamic(self, event, values: dict | None) -> None:
-        """Set the dynamic network to `values`, or (None) to the selected vehicle file's own settings."""
-        if values is None:
+    def _preset(self, event, mode, kind: str) -> None:
+        """Set a mode's network to its interactive settings, or ("file") to the selected vehicle file's own."""
+        sec = mode.settings
+        if kind == "interactive":
+            self.controls.set_section(sec, mode.interactive.get(sec, {}))
+        else:
             try:
-                values = dataclasses.asdict(self.controls.file_problem().dynamic)
+                file_values = flat_values(self.controls.file_problem())
             except ProblemError as e:
                 self.notify("Vehicle file rejected", str(e), client=event.client, color="red")
                 return
-        self.controls.set_dynamic(**values)
+            self.controls.set_values({s.key: file_values[s.key] for s in schema.section_specs(sec)})
         self._on_input(event)
 
     def _on_cancel(self, event) -> None:
@@ -241,14 +224,14 @@ class ExplorerApp:
         self._field = LabelField(prob)
         self.scene.set_problem(prob)
         lo, hi = self.scene.show_field(self._field, positions=True)
-        self.panels.set_legend(lo, hi, prob.options.mode)
+        self.panels.set_legend(lo, hi, self._field.fixed)
         self.panels.set_field_note(self._field)
-        self.panels.set_status(f"solving #{req.id}: {describe(prob)} ...")
+        mode = mode_of(prob)
+        self.panels.set_status(f"solving #{req.id}: {mode.describe(prob)} ...")
         self.panels.set_progress(0.0, running=True)
-        arcs = estimate_arcs(prob)
+        arcs = mode.estimate_arcs(prob)
         if arcs is not None and arcs > LARGE_GRID_ARCS:
-            text = (f"large grid: up to {arcs / 1e6:,.0f} M arcs (m x K x (n - 1), less the edges); "
-                    "this solve takes a while")
+            text = f"large grid: up to {arcs / 1e6:,.0f} M arcs; this solve takes a while"
             self.panels.set_warning(text)
             self.notify("Large grid", text, color="yellow")
         else:
@@ -262,7 +245,7 @@ class ExplorerApp:
         if now - self._last_push >= PUSH_INTERVAL_S:
             self._last_push = now
             lo, hi = self.scene.show_field(positions=False)   # a fixed grid's nodes stay put; labels move
-            self.panels.set_legend(lo, hi, req.problem.options.mode)
+            self.panels.set_legend(lo, hi, f.fixed)
             self.panels.set_progress(j / max(f.n - 1, 1), running=True)
 
     def _on_done(self, req, sol, err) -> None:
@@ -276,7 +259,7 @@ class ExplorerApp:
         if not same_field:
             field = LabelField.from_solution(sol)
             lo, hi = self.scene.show_field(field, positions=True)
-            self.panels.set_legend(lo, hi, sol.problem.options.mode)
+            self.panels.set_legend(lo, hi, field.fixed)
             self.panels.set_field_note(field)
         s = sol.summary
         head = f"**{sol.status}** (solve #{req.id}, {s.get('total_time_s', math.nan):.2f} s)"
@@ -299,14 +282,14 @@ class ExplorerApp:
             if self.shown_solution is not None:
                 self.panels.set_summary(self.shown_solution, stale=True)
             self.panels.set_status(f"{head}: {sol.message}. The grey trajectory is the last good one.")
-        self.panels.set_progress(1.0 if sol.status != "cancelled" else s.get("layers_done", 0) / sol.problem.n_layers,
+        self.panels.set_progress(1.0 if sol.status != "cancelled" else s.get("layers_done", 0) / mode_of(sol.problem).layers(sol.problem),
                                  running=False)
         if self.done_at[0] != req.id:   # the first push of a request: its trajectory (bench/explorer_latency.py)
             self.done_at = (req.id, time.perf_counter())
 
     def _show_error(self, req, err) -> None:
         if isinstance(err, ImportError):
-            title, text = "Mode not available", (f"the {req.problem.options.mode} mode cannot be loaded "
+            title, text = "Mode not available", (f"the {req.problem.options.mode!r} mode cannot be loaded "
                                                  f"({type(err).__name__}: {err})")
         elif isinstance(err, ProblemError):
             title, text = "Invalid value", str(err)
@@ -390,10 +373,8 @@ class ExplorerApp:
 def start_problem(args) -> Problem:
     """The explorer's first problem: problem_from_args over its mode's interactive settings, so every network
     size the command line leaves open is interactive (the vehicle file's are the slow documented ones)."""
-    from .cli import problem_from_args
-    if DEFAULT_MODE is not None and getattr(args, "mode", None) is None:
-        args = argparse.Namespace(**{**vars(args), "mode": DEFAULT_MODE})
-    return problem_from_args(args, defaults=INTERACTIVE)
+    from .problem_args import problem_from_args
+    return problem_from_args(args, defaults=True)
 
 
 def run(args) -> int:
@@ -405,7 +386,7 @@ def run(args) -> int:
     except PortInUse as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    print(f"explorer: {app.url}  ({describe(problem)}; results go to {app.out}/; Ctrl+C to stop)", flush=True)
+    print(f"explorer: {app.url}  ({mode_of(problem).describe(problem)}; results go to {app.out}/; Ctrl+C to stop)", flush=True)
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"note: bound to {args.host}, so other machines can reach it", flush=True)
     stop = threading.Event()

@@ -6,85 +6,9 @@ import json
 import sys
 from pathlib import Path
 
-from solver import Problem, ProblemError, Weights, load_problem, solve, summary_rows
-from solver.constants import DEG
+from solver import ProblemError, mode_of, solve, summary_rows
 
-
-def add_problem_args(ap: argparse.ArgumentParser) -> None:
-    """Flags that override the vehicle file's problem (SI units, angles in degrees)."""
-    g = ap.add_argument_group("problem (overrides the vehicle file)")
-    g.add_argument("--vehicle", type=Path, default=None, help="vehicle/mission TOML (default: assets/vehicles/default.toml)")
-    g.add_argument("--mode", choices=("paper", "dynamic"), default=None, help="arc model (default: dynamic)")
-    g.add_argument("--m", type=int, default=None, help="paper mode: range nodes per layer")
-    g.add_argument("--n", type=int, default=None, help="altitude layers of the active mode (paper 200, dynamic 100)")
-    g.add_argument("--K", type=int, default=None, help="paper mode: field of view (arcs into a node)")
-    g.add_argument("--weights", type=float, nargs=3, metavar=("W_t", "W_V", "W_gamma"), default=None,
-                   help="cost weights, >= 0; scaled to sum to 1")
-    g.add_argument("--spacing", choices=("quadratic", "linear"), default=None, help="altitude spacing law (active mode)")
-    g.add_argument("--beta-spacing", choices=("quadratic", "linear"), default=None, help="paper mode: range spacing")
-    g.add_argument("--beta-max-deg", type=float, default=None, help="paper mode: last range node, deg")
-    g.add_argument("--enforce-trim", action="store_true", default=None, help="paper mode: require |alpha_trim| <= alpha_max")
-    g.add_argument("--paper-cost", choices=("absolute", "signed", "chord"), default=None,
-                   help="paper mode: eq 26 with |errors| (default), as printed, or the chord-length test cost")
-    g.add_argument("--tol-v", type=float, default=None, help="terminal speed tolerance, fraction of V_f (0: off)")
-    g.add_argument("--tol-gamma-deg", type=float, default=None, help="terminal flight-path tolerance, deg (0: off)")
-    g.add_argument("--gamma-bins", type=int, default=None, help="dynamic mode: flight-path-angle bins")
-    g.add_argument("--speed-bin", type=float, default=None, help="dynamic mode: speed bin width, m/s")
-    g.add_argument("--controls", type=int, default=None, help="dynamic mode: angles of attack per label")
-    g.add_argument("--dt-max", type=float, default=None, help="dynamic mode: largest RK4 step in the atmosphere, s")
-    g.add_argument("--dt-max-high", type=float, default=None,
-                   help="dynamic mode: largest RK4 step above dynamic.high_altitude, s")
-    g.add_argument("--q-alpha-max", type=float, default=None, help="|q alpha| limit, Pa rad")
-    g.add_argument("--no-resim", action="store_true", help="skip the solve_ivp re-simulation")
-
-
-def problem_from_args(args: argparse.Namespace, defaults: dict | None = None) -> Problem:
-    """The vehicle file's problem with the flags applied. defaults ({mode: {section: values}}) replace the
-    file's values for the active mode first, so a flag still wins over them."""
-    prob = load_problem(args.vehicle)
-    mode = args.mode or prob.options.mode
-    if defaults and mode in defaults:
-        prob = prob.replace(**defaults[mode])
-    sec: dict = {}
-    dynamic = mode == "dynamic"
-    grid = {k: v for k, v in (("m", args.m), ("K", args.K), ("beta_spacing", args.beta_spacing)) if v is not None}
-    dyn = {k: v for k, v in (("gamma_bins", args.gamma_bins), ("speed_bin", args.speed_bin),
-                             ("n_controls", args.controls), ("dt_max", args.dt_max),
-                             ("dt_max_high", args.dt_max_high)) if v is not None}
-    # --n and --spacing set the layers of the active mode's network.
-    layers = dyn if dynamic else grid
-    if args.n is not None:
-        layers["layers" if dynamic else "n"] = args.n
-    if args.spacing is not None:
-        layers["altitude_spacing"] = args.spacing
-    if args.beta_max_deg is not None:
-        grid["beta_max"] = args.beta_max_deg * DEG
-    if grid:
-        sec["grid"] = grid
-    opts = {}
-    if args.mode is not None:
-        opts["mode"] = args.mode
-    if args.enforce_trim:
-        opts["enforce_trim"] = True
-    if args.paper_cost is not None:
-        opts["paper_cost"] = args.paper_cost
-    if args.tol_v is not None:
-        opts["speed_tolerance"] = args.tol_v or None
-    if args.tol_gamma_deg is not None:
-        opts["gamma_tolerance"] = (args.tol_gamma_deg * DEG) or None
-    if args.no_resim:
-        opts["resimulate"] = False
-    if opts:
-        sec["options"] = opts
-    if dyn:
-        sec["dynamic"] = dyn
-    if args.q_alpha_max is not None:
-        sec["constraints"] = {"q_alpha_max": args.q_alpha_max}
-    if args.weights is not None:
-        sec["weights"] = Weights.normalised(*args.weights)
-    if sec.get("grid") and "K" not in sec["grid"] and "m" in sec["grid"] and prob.grid.K > sec["grid"]["m"]:
-        sec["grid"]["K"] = sec["grid"]["m"]
-    return prob.replace(**sec) if sec else prob
+from .problem_args import add_problem_args, problem_from_args
 
 
 def print_summary(sol, file=sys.stdout) -> None:
@@ -100,7 +24,7 @@ def print_summary(sol, file=sys.stdout) -> None:
 def cmd_solve(args) -> int:
     from tqdm import tqdm
     prob = problem_from_args(args)
-    n = prob.n_layers
+    n = mode_of(prob).layers(prob)
     bar = tqdm(total=n - 1, desc=f"{prob.options.mode} sweep", unit="layer", disable=args.quiet,
                file=sys.stderr)
     recorder = None
@@ -140,9 +64,20 @@ def cmd_compare(args) -> int:
     return run_compare(args)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (the usage of ~70 flags would bury the message) and no abbreviations."""
+
+    def __init__(self, *a, **kw):
+        kw.setdefault("allow_abbrev", False)
+        super().__init__(*a, **kw)
+
+    def error(self, message: str):
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="launch.py", description="Launch-vehicle ascent trajectories on a layered network.")
-    sub = ap.add_subparsers(dest="command")
+    ap = Parser(prog="ascent-network", description="Launch-vehicle ascent trajectories on a layered network.")
+    sub = ap.add_subparsers(dest="command", parser_class=Parser)
     ex = sub.add_parser("explore", help="open the 3D explorer in the browser (the default)")
     ex.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1; 0.0.0.0 exposes it)")
     ex.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 picks a free one)")
@@ -184,6 +119,8 @@ def main(argv=None) -> int:
     except ProblemError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:        # the output was piped into a reader that stopped (head)
+        return 0
     except ConnectionError as e:   # --connect: no Rerun viewer listening
         print(f"error: {e}", file=sys.stderr)
         return 3

@@ -8,24 +8,22 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
-from solver import Problem, Weights, load_problem
-from solver.constants import DEG
-from solver.problem import ASSETS, DEFAULT_VEHICLE
+from solver import MODES, Problem, Weights, build_problem, flat_values, load_problem, mode_of
+from solver.model import schema
+from solver.model.resources import DEFAULT_VEHICLE, VEHICLES_DIR
+from solver.model.schema import STAGE, Spec
+from solver.network.modes import choices
 
-VEHICLES_DIR = ASSETS / "vehicles"
-MODE_OPTIONS = ("dynamic", "paper")
-# The explorer's start settings per mode, sized for interactive solves (measured: docs/EXPLORER.md).
-INTERACTIVE = {"paper": {"grid": dict(m=600, n=60, K=60)},
-               "dynamic": {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0)}}
-PAPER_GRID = dict(m=4000, n=200, K=300)
-
-
-def describe(prob: Problem) -> str:
-    """One line: the mode and its network size."""
-    g, d = prob.grid, prob.dynamic
-    if prob.options.mode == "paper":
-        return f"paper mode, m {g.m} x n {g.n}, K {g.K}"
-    return f"dynamic mode, {d.layers} layers, {d.gamma_bins} gamma bins, {d.n_controls} controls"
+WEIGHT_KEYS = ("weights.W_t", "weights.W_V", "weights.W_gamma")
+#: Folder order (tables not named here follow in the schema's order).
+FIRST_TABLES = ("options", "weights", "grid", "dynamic", "alpha_program", "constraints", "final", "initial")
+EXPANDED = ("options", "weights")              # open at start (with the active mode's network)
+TABLE_TITLES = {"options": "Mode and options", "weights": "Weights (shown normalised to sum 1)",
+                "alpha_program": "Alpha program (eq 9)", "constraints": "Constraints", "initial": "Initial conditions",
+                "final": "Target orbit", "constants": "Earth constants", "vehicle": "Vehicle", STAGE: "Stages",
+                "data": "Data files"}
+#: Tables a vehicle file brings with it when picked in the dropdown (the rest are the user's settings).
+VEHICLE_TABLES = ("vehicle", STAGE, "initial", "final", "constants", "constraints", "alpha_program", "data")
 
 
 def vehicle_choices(extra: Path | None = None) -> dict[str, Path]:
@@ -49,18 +47,10 @@ class Controls:
         self.vehicles = vehicle_choices(src)
         self._vehicle_cache[src.resolve()] = problem
         self.inputs: list = []          # every input whose change asks for a new solve
+        self.fields: dict[str, FieldInput] = {}   # schema key -> its input
+        self.presets: list = []         # (button, mode class, "interactive" | "file")
 
     # ------------------------------------------------------------------ building
-    def _reg(self, h):
-        self.inputs.append(h)
-        h.on_update(self._changed)
-        return h
-
-    def _slider(self, label, lo, hi, step, value, hint=None):
-        value = type(step)(round(value / step) * step) if isinstance(step, int) else round(value / step) * step
-        lo, hi = min(lo, value), max(hi, value)     # a start value outside the usual range still fits
-        return self._reg(self.gui.add_slider(label, min=lo, max=hi, step=step, initial_value=value, hint=hint))
-
     def build_solve(self) -> None:
         g = self.gui
         self.auto = g.add_checkbox("Auto re-solve", True,
@@ -86,78 +76,51 @@ class Controls:
                                          hint="the continuous re-flight (solve_ivp) of the network's alpha history")
 
     def build_problem(self) -> None:
+        """One input per schema field, in folders by vehicle-file table; each mode's network folder has its
+        presets. Labels carry the unit, hints the TOML key and the range."""
         p, g = self.start_problem, self.gui
-        w, gr, ap, co, op, dy = p.weights, p.grid, p.alpha_program, p.constraints, p.options, p.dynamic
-        with g.add_folder("Mode and options"):
-            self.mode = self._reg(g.add_dropdown("Arc model", MODE_OPTIONS, initial_value=op.mode,
-                                                 hint="paper: the paper's geometric arcs; dynamic: flyable arcs"))
-            self.enforce_trim = self._reg(g.add_checkbox("Enforce trim (paper: |alpha_trim| <= alpha_max)",
-                                                         op.enforce_trim))
-            self.paper_cost = self._reg(g.add_dropdown("Paper cost (eq 26)", ("absolute", "signed", "chord"),
-                                                       initial_value=op.paper_cost))
-            self.resimulate = self._reg(g.add_checkbox("Re-simulate result (solve_ivp)", op.resimulate))
-        with g.add_folder("Weights (shown normalised to sum 1)"):
-            self.w_t = self._slider("W_t (time, -)", 0.0, 1.0, 0.01, w.W_t)
-            self.w_v = self._slider("W_V (speed, -)", 0.0, 1.0, 0.01, w.W_V)
-            self.w_g = self._slider("W_gamma (flight-path angle, -)", 0.0, 1.0, 0.01, w.W_gamma)
-            self.w_note = g.add_markdown("")
-        paper = op.mode == "paper"
-        with g.add_folder("Paper-mode grid", expand_by_default=paper):
-            self.m = self._slider("m (range nodes a layer)", 10, 5000, 10, gr.m)
-            self.n = self._slider("n (altitude layers)", 3, 400, 1, gr.n)
-            self.K = self._slider("K (field of view, arcs into a node; <= m)", 1, 1000, 1, gr.K)
-            self.alt_spacing = self._reg(g.add_dropdown("Altitude spacing", ("quadratic", "linear"),
-                                                        initial_value=gr.altitude_spacing))
-            self.beta_spacing = self._reg(g.add_dropdown("Range spacing", ("quadratic", "linear"),
-                                                         initial_value=gr.beta_spacing))
-            self.beta_max = self._slider("beta_max (last range node, deg)", 1.0, 90.0, 0.01, gr.beta_max / DEG)
-            self.preset_fast = g.add_button("Interactive grid (600 x 60, K 60)")
-            self.preset_paper = g.add_button("Paper grid (4000 x 200, K 300; ~180M arcs)")
-        with g.add_folder("Dynamic-mode network", expand_by_default=not paper):
-            self.dyn_layers = self._slider("layers (altitude layers)", 3, 400, 1, dy.layers)
-            self.dyn_spacing = self._reg(g.add_dropdown("Layer spacing", ("quadratic", "linear"),
-                                                        initial_value=dy.altitude_spacing))
-            self.gamma_bins = self._slider("gamma bins (-)", 1, 1024, 1, dy.gamma_bins)
-            self.speed_bin = self._slider("speed bin (m/s)", 1.0, 500.0, 1.0, dy.speed_bin)
-            self.n_controls = self._slider("controls (alpha values a label, -)", 1, 201, 1, dy.n_controls)
-            self.control_set = self._reg(g.add_dropdown("Control set", ("absolute", "program_offset"),
-                                                        initial_value=dy.control_set))
-            self.dt_max = self._slider(f"RK4 step below {dy.high_altitude / 1e3:.0f} km, at most (s)", 0.05, 2.0,
-                                       0.05, dy.dt_max, hint="the arcs' largest integration step in the atmosphere")
-            self.dt_max_high = self._slider(f"RK4 step above {dy.high_altitude / 1e3:.0f} km, at most (s)", 0.25,
-                                            10.0, 0.25, dy.dt_max_high,
-                                            hint="above the sensible atmosphere the flight is smooth: longer steps")
-            # DynamicSettings field -> (input, type): read by _dynamic_values, set by set_dynamic.
-            self._dyn_inputs = dict(layers=(self.dyn_layers, int), altitude_spacing=(self.dyn_spacing, str),
-                                    gamma_bins=(self.gamma_bins, int), speed_bin=(self.speed_bin, float),
-                                    n_controls=(self.n_controls, int), control_set=(self.control_set, str),
-                                    dt_max=(self.dt_max, float), dt_max_high=(self.dt_max_high, float))
-            fast = INTERACTIVE["dynamic"]["dynamic"]
-            self.preset_dyn_fast = g.add_button(
-                f"Interactive network ({fast['layers']} layers, {fast['gamma_bins']} bins, {fast['n_controls']} controls)")
-            self.preset_dyn_full = g.add_button("Vehicle file's network (default: 100 layers, 256 bins, 21 controls)",
-                                                hint="the documented grid: about 1.5 s a solve on 2 cores")
-        with g.add_folder("Alpha program (eq 9)", expand_by_default=False):
-            self.t0 = self._slider("t0, vertical rise (s)", 0.0, 60.0, 0.5, ap.vertical_time)
-            self.a_max = self._slider("alpha_max, stage-1 amplitude A1 (deg)", -15.0, 15.0, 0.1, ap.alpha_max / DEG)
-            self.tau = self._slider("time constant 1/a (s)", 1.0, 200.0, 0.5, ap.time_constant)
-            self.a2 = self._slider("stage-2 amplitude A2 (deg, signed)", -15.0, 15.0, 0.1, ap.stage2_amplitude / DEG)
-        with g.add_folder("Constraints", expand_by_default=False):
-            self.qa_max = self._slider("(q alpha)_max (Pa rad)", 100.0, 50000.0, 100.0, co.q_alpha_max)
-            self.alpha_lim = self._slider("alpha_max, |alpha| limit (deg)", 0.5, 45.0, 0.5, co.alpha_max / DEG)
-        with g.add_folder("Terminal tolerances (0 = off)", expand_by_default=False):
-            tv = 100 * op.speed_tolerance if op.speed_tolerance else 0.0
-            tg = op.gamma_tolerance / DEG if op.gamma_tolerance else 0.0
-            self.tol_v = self._slider("speed tolerance |V - V_f| / V_f (%)", 0.0, 20.0, 0.1, tv)
-            self.tol_g = self._slider("flight-path tolerance |gamma - gamma_f| (deg)", 0.0, 30.0, 0.1, tg)
-        with g.add_folder("Vehicle", expand_by_default=False):
-            src = Path(p.source).resolve() if p.source else DEFAULT_VEHICLE.resolve()
-            name = next((k for k, v in self.vehicles.items() if v == src), next(iter(self.vehicles)))
-            self.vehicle = g.add_dropdown("Vehicle file (assets/vehicles)", tuple(self.vehicles), initial_value=name)
-            self.vehicle_note = g.add_markdown("")
-            self.inputs.append(self.vehicle)   # its handler (the app's) reloads values first, then asks to solve
+        values = flat_values(p)
+        active = mode_of(p)
+        by_table: dict[str, list] = {}
+        for s in schema.all_specs():
+            by_table.setdefault(s.key.split(".")[0], []).append(s)
+        network_of = {m.settings: m for m in MODES.values()}
+        for table in (*FIRST_TABLES, *(t for t in by_table if t not in FIRST_TABLES)):
+            specs = by_table[table]
+            mode = network_of.get(table)
+            title = f"{mode.name}-mode network [{table}]" if mode else TABLE_TITLES.get(table, f"[{table}]")
+            expand = table in EXPANDED or (mode is active)
+            with g.add_folder(title, expand_by_default=expand):
+                if table == "vehicle":
+                    self._build_vehicle_choice(p)
+                for s in specs:
+                    if table == STAGE and s.key.endswith(".name"):
+                        g.add_markdown(f"**stage {schema.stage_number(s.key)}**")
+                    self.fields[s.key] = FieldInput(g, s, values[s.key], choices(s), self._changed)
+                    self.inputs.extend(self.fields[s.key].handles)
+                if table == "weights":
+                    self.w_note = g.add_markdown("")
+                if mode is not None:
+                    self._build_presets(mode)
         self._note_weights()
         self._note_vehicle(p)
+
+    def _build_vehicle_choice(self, p: Problem) -> None:
+        g = self.gui
+        src = Path(p.source).resolve() if p.source else DEFAULT_VEHICLE.resolve()
+        name = next((k for k, v in self.vehicles.items() if v == src), next(iter(self.vehicles)))
+        self.vehicle = g.add_dropdown("Vehicle file (packaged vehicles)", tuple(self.vehicles), initial_value=name,
+                                      hint="loads the file's vehicle, mission, constraints and alpha program")
+        self.vehicle_note = g.add_markdown("")
+        self.inputs.append(self.vehicle)   # its handler (the app's) reloads values first, then asks to solve
+
+    def _build_presets(self, mode) -> None:
+        """Two buttons for a mode's network: its interactive settings, and the vehicle file's own."""
+        sec = mode.settings
+        fast = ", ".join(f"{k} {v:g}" for k, v in mode.interactive.get(sec, {}).items())
+        b1 = self.gui.add_button(f"Interactive network ({fast})", hint=f"[{sec}] sized for interactive solves")
+        b2 = self.gui.add_button("Vehicle file's network", hint=f"the [{sec}] values the selected vehicle file gives")
+        self.presets += [(b1, mode, "interactive"), (b2, mode, "file")]
 
     # ------------------------------------------------------------------ change handling
     def on_change(self, cb) -> None:
@@ -165,7 +128,7 @@ class Controls:
         self._change_cbs.append(cb)
 
     def _changed(self, event) -> None:
-        if event.target in (self.w_t, self.w_v, self.w_g):
+        if any(event.target is self.fields[k].handle for k in WEIGHT_KEYS):
             self._note_weights()
         if self._suspended:
             return
@@ -183,9 +146,9 @@ class Controls:
 
     def _note_weights(self) -> None:
         try:
-            w = Weights.normalised(self.w_t.value, self.w_v.value, self.w_g.value)
+            w = Weights.normalised(*(self.fields[k].value for k in WEIGHT_KEYS))
             self.w_note.content = f"normalised: W_t **{w.W_t:.3f}**, W_V **{w.W_V:.3f}**, W_gamma **{w.W_gamma:.3f}**"
-        except ValueError as e:
+        except (ValueError, TypeError) as e:
             self.w_note.content = f"**invalid:** {e}"
 
     def _note_vehicle(self, prob: Problem) -> None:
@@ -208,61 +171,82 @@ class Controls:
 
     def problem(self) -> Problem:
         """A validated Problem from the current values; raises solver.ProblemError."""
-        tv, tg = float(self.tol_v.value), float(self.tol_g.value)
-        return self.base_problem().replace(
-            weights=Weights.normalised(self.w_t.value, self.w_v.value, self.w_g.value),
-            grid=dict(m=int(self.m.value), n=int(self.n.value), K=int(self.K.value),
-                      altitude_spacing=self.alt_spacing.value, beta_spacing=self.beta_spacing.value,
-                      beta_max=self.beta_max.value * DEG),
-            alpha_program=dict(vertical_time=self.t0.value, alpha_max=self.a_max.value * DEG,
-                               time_constant=self.tau.value, stage2_amplitude=self.a2.value * DEG),
-            constraints=dict(q_alpha_max=self.qa_max.value, alpha_max=self.alpha_lim.value * DEG),
-            options=dict(mode=self.mode.value, enforce_trim=bool(self.enforce_trim.value),
-                         paper_cost=self.paper_cost.value, resimulate=bool(self.resimulate.value),
-                         speed_tolerance=tv / 100 if tv > 0 else None, gamma_tolerance=tg * DEG if tg > 0 else None),
-            dynamic=self._dynamic_values())
+        values = {key: f.value for key, f in self.fields.items()}
+        return build_problem(values, base=self.base_problem(), relative_to=Path.cwd())
 
-    def _dynamic_values(self) -> dict:
-        return {name: kind(h.value) for name, (h, kind) in self._dyn_inputs.items()}
-
-    def set_grid(self, m: int | None = None, n: int | None = None, K: int | None = None) -> None:
-        """Set grid values without a change event per value (the caller asks for one solve)."""
-        with self.suspended():   # values are only validated together, in problem()
-            for h, v in ((self.m, m), (self.n, n), (self.K, K)):
-                if v is not None:
-                    _set(h, v)
-
-    def set_dynamic(self, **values) -> None:
-        """Set dynamic-network values (DynamicSettings field names; others are ignored) without a change
-        event per value."""
+    def set_values(self, values: dict) -> None:
+        """Set inputs from {dotted key: value in the field's unit} without a change event per value (values
+        are only validated together, in problem())."""
         with self.suspended():
-            for name, v in values.items():
-                if name in self._dyn_inputs:
-                    h, kind = self._dyn_inputs[name]
-                    if kind is str:
-                        h.value = v
-                    else:
-                        _set(h, v)
+            for key, v in values.items():
+                if key in self.fields:
+                    self.fields[key].set(v)
+
+    def set_section(self, section: str, si_values: dict) -> None:
+        """Set the inputs of one Problem section from SI values (as Problem.replace takes them)."""
+        specs = {s.attr: s for s in schema.section_specs(section)}
+        self.set_values({specs[k].key: specs[k].from_si(v) for k, v in si_values.items() if k in specs})
 
     def load_vehicle_values(self, prob: Problem) -> None:
-        """Show a newly picked vehicle file's alpha program and constraints (its own values)."""
-        ap, co = prob.alpha_program, prob.constraints
-        with self.suspended():
-            _set(self.t0, ap.vertical_time)
-            _set(self.a_max, ap.alpha_max / DEG)
-            _set(self.tau, ap.time_constant)
-            _set(self.a2, ap.stage2_amplitude / DEG)
-            _set(self.qa_max, co.q_alpha_max)
-            _set(self.alpha_lim, co.alpha_max / DEG)
+        """Show a newly picked vehicle file's own vehicle, mission, constraints, alpha program and data files;
+        the network settings, weights and options stay as they are."""
+        self.set_values({k: v for k, v in flat_values(prob).items() if k.split(".")[0] in VEHICLE_TABLES})
         self._note_vehicle(prob)
 
 
-def _set(slider, value) -> None:
-    """Set a slider, widening its range when the value is outside it."""
-    value = type(slider.value)(value)
-    if value < slider.min:
-        slider.min = value
-    if value > slider.max:
-        slider.max = value
-    slider.value = value
+class FieldInput:
+    """The GUI input of one schema field: a slider, number box, dropdown, checkbox or text, plus an
+    'auto'/'off' checkbox for an optional field; values in the field's unit."""
 
+    def __init__(self, gui, spec: Spec, value, opts: tuple, on_change):
+        self.spec = spec
+        unit = f" ({spec.unit})"
+        label = f"{spec.label}{unit}" if spec.kind in ("float", "int") else spec.label
+        hint = f"[{spec.key}] {spec.help + '. ' if spec.help else ''}{spec.range_text() if not opts else ''}".strip()
+        self.none_box = None
+        if spec.optional and not spec.zero_is_none:
+            self.none_box = gui.add_checkbox(f"{spec.label}: {spec.optional}", value is None, hint=hint)
+        if spec.kind == "bool":
+            h = gui.add_checkbox(label, bool(value), hint=hint)
+        elif spec.kind == "choice":
+            h = gui.add_dropdown(label, opts, initial_value=value, hint=hint)
+        elif spec.kind in ("str", "path"):
+            h = gui.add_text(label, value or "", hint=hint)
+        else:
+            v = self._start_value(value)
+            kw = dict(min=spec.lo, max=spec.hi, step=spec.step or (1 if spec.kind == "int" else None))
+            if spec.slider:
+                h = gui.add_slider(label, initial_value=v, hint=hint, **kw)
+            else:
+                h = gui.add_number(label, v, hint=hint, **kw)
+        self.handle = h
+        self.handles = [x for x in (self.none_box, h) if x is not None]
+        for x in self.handles:
+            x.on_update(on_change)
+
+    def _start_value(self, value):
+        """A number to show: the value, or (an optional's None) the low end of the range."""
+        s = self.spec
+        if value is None:
+            value = 0.0 if s.zero_is_none else (s.lo or 0.0)
+        return int(value) if s.kind == "int" else float(value)
+
+    @property
+    def value(self):
+        """The value in the field's unit; None where the optional's box is ticked (or a 0 means off)."""
+        if self.none_box is not None and self.none_box.value:
+            return None
+        v = self.handle.value
+        return int(v) if self.spec.kind == "int" else v
+
+    def set(self, v) -> None:
+        if self.none_box is not None:
+            self.none_box.value = v is None
+            if v is None:
+                return
+        if self.spec.kind in ("float", "int"):
+            self.handle.value = self._start_value(v)
+        elif self.spec.kind in ("str", "path"):
+            self.handle.value = v or ""
+        else:
+            self.handle.value = v

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from solver import summary_rows
-from solver.physics import flight_quantities
+from solver.model.physics import flight_quantities
 
 from .scene import NOT_SWEPT, POINT_BUDGET, UNREACHED, viridis_css
 
@@ -79,10 +79,10 @@ class Panels:
         self.summary.content = (f"{head}| quantity | value |\n|---|---|\n{table}\n"
                                 f"| re-sim status | {_cell(resim)} |\n\n{sol.message}")
 
-    def set_legend(self, lo: float, hi: float, mode: str) -> None:
+    def set_legend(self, lo: float, hi: float, fixed_nodes: bool) -> None:
         fmt = (lambda v: "n/a") if not math.isfinite(lo) else (lambda v: f"{v:.4g}")
         extra = (f"<span style='color:{_rgb(NOT_SWEPT)}'>&#9679;</span> layer not swept yet &nbsp; "
-                 f"<span style='color:{_rgb(UNREACHED)}'>&#9679;</span> unreached") if mode == "paper" else \
+                 f"<span style='color:{_rgb(UNREACHED)}'>&#9679;</span> unreached") if fixed_nodes else \
             "only reached labels exist in this mode"
         self.legend.content = (
             "<div style='font-size:0.8em;line-height:1.4'>"

@@ -9,7 +9,7 @@ Nothing is exaggerated: the 250 km ascent is a thin ribbon over a 6378 km Earth,
 looks at the flight plane face-on.
 
 Entities (see docs/RECORDINGS.md):
-  static           world/earth, world/grid/nodes (paper mode) or world/grid/layers (dynamic),
+  static           world/earth, world/grid/nodes (a fixed-node mode: paper) or world/grid/layers (others),
                    world/target_orbit, world/launch_site, world/trajectory, world/resim_flight,
                    problem, summary (markdown), summary/values (AnyValues), series styles
   layer            world/labels (each layer's labels coloured by p), sweep/reached, sweep/best_p
@@ -31,9 +31,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from solver import Problem, Solution, summary_rows
-from solver.grid import network_radii, range_angles
-from solver.layout import S_BETA, S_R
+from solver import Problem, Solution, mode_of, summary_rows
+from solver.network.layout import S_BETA, S_R
 
 from .scene import EARTH_TEXTURE, VIRIDIS_STOPS, Plane
 
@@ -107,15 +106,18 @@ def plane_points(problem: Problem, r, beta) -> np.ndarray:
     return (r * (np.cos(beta) * u_site + np.sin(beta) * u_dr)).astype(np.float32)
 
 
+LAYER_ARC_SPAN_RAD = 0.7        # rad (40 deg), the layers drawn for a mode whose labels land anywhere
+
+
 def model_layer_radii(problem: Problem) -> np.ndarray:
     """r_j (m) of the layers the problem's mode sweeps."""
-    return network_radii(problem)
+    return mode_of(problem).layer_radii(problem)
 
 
 def layer_crossings(r: np.ndarray, radii: np.ndarray, n_path: int) -> tuple[np.ndarray, np.ndarray]:
     """(layer j, waypoint k) pairs: the first waypoint at or above each layer the trajectory reaches.
 
-    With one waypoint per layer on the path (paper mode), waypoint j is layer j.
+    With one waypoint per layer on the path (a fixed-node mode), waypoint j is layer j.
     """
     r = np.asarray(r, float)
     if r.size == n_path:
@@ -179,11 +181,8 @@ def _fmt(v) -> str:
 
 
 def network_name(problem: Problem) -> str:
-    """'paper m=4000 n=200 K=300' or 'dynamic, 100 layers'."""
-    if problem.options.mode == "paper":
-        g = problem.grid
-        return f"paper m={g.m} n={g.n} K={g.K}"
-    return f"{problem.options.mode}, {problem.n_layers} layers"
+    """The mode and its network size, e.g. 'paper mode, m 4000 x n 200, K 300'."""
+    return mode_of(problem).describe(problem)
 
 
 def problem_markdown(problem: Problem) -> str:
@@ -334,15 +333,17 @@ class SolveRecorder:
         pos, nrm, uv, tris = uv_sphere(mi.R0 / KM)
         rec.log("world/earth", rr.Mesh3D(vertex_positions=pos, vertex_normals=nrm, vertex_texcoords=uv,
                                          triangle_indices=tris, albedo_texture=tex), static=True)
-        radii = model_layer_radii(prob)
-        if prob.options.mode == "paper":
-            betas = range_angles(prob)[decimate(prob.grid.m, self.max_points)]
+        mode = mode_of(prob)
+        radii = mode.layer_radii(prob)
+        nodes = mode.grid_nodes(prob)
+        if nodes is not None:
+            betas = nodes[decimate(len(nodes), self.max_points)]
             R, B = np.meshgrid(radii, betas, indexing="ij")
             rec.log("world/grid/nodes", rr.Points3D(plane_points(prob, R.ravel(), B.ravel()),
                                                     radii=rr.Radius.ui_points(1.0), colors=(150, 150, 150, 90)),
                     static=True)
-        else:   # dynamic mode: labels land anywhere on a layer; show the layers as arcs
-            b = np.linspace(mi.beta0, mi.beta0 + prob.grid.beta_max, 181)
+        else:   # labels land anywhere on a layer: show the layers as arcs
+            b = np.linspace(mi.beta0, mi.beta0 + (mode.range_extent(prob) or LAYER_ARC_SPAN_RAD), 181)
             strips = [plane_points(prob, np.full_like(b, r), b) for r in radii]
             rec.log("world/grid/layers", rr.LineStrips3D(strips, colors=(150, 150, 150, 40),
                                                           radii=rr.Radius.ui_points(0.3)), static=True)

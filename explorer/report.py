@@ -21,117 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from solver import solve
-from solver.baselines.common import TOL_GAMMA_RAD, TOL_H_M, TOL_V_REL, within_target
-from solver.solution import atomic_write
+from solver.compare import method_row, run_all
+from solver.model.constants import TARGET_ALTITUDE_TOLERANCE_M as TOL_H_M
+from solver.network.solution import atomic_write
 
-MODES = ("paper", "dynamic")
 COLORS = {"network-paper": "tab:red", "network-dynamic": "tab:blue", "GA": "tab:orange", "collocation": "black"}
 STYLES = {"network-paper": "-", "network-dynamic": "-", "GA": "--", "collocation": ":"}
-
-
-# ---------------------------------------------------------------------------------------------
-# Running the methods
-
-def run_network(prob, mode: str, log=print) -> dict:
-    """solve() in one mode; a missing mode (ImportError) or a failure is recorded, not raised."""
-    entry = dict(method=f"network-{mode}", kind="network", mode=mode)
-    t = time.perf_counter()
-    try:
-        sol = solve(prob.replace(options={"mode": mode}))
-    except ImportError as e:
-        entry.update(available=False, error=f"mode {mode!r} is not available: {e}")
-        log(f"network [{mode}]: not available ({e})")
-        return entry
-    except Exception as e:   # noqa: BLE001 -- a failed method is reported, the others still run
-        entry.update(available=False, error=f"mode {mode!r} failed: {type(e).__name__}: {e}",
-                     traceback=traceback.format_exc())
-        log(f"network [{mode}]: failed ({type(e).__name__}: {e})")
-        return entry
-    wall = time.perf_counter() - t
-    entry.update(available=True, solution=sol, wall_total_s=wall)
-    log(f"network [{mode}]: {sol.status}, t_f = {sol.summary['flight_time_s']:.4g} s, "
-        f"{sol.summary['solve_time_s']:.2f} s sweep, {wall:.2f} s with re-simulation")
-    return entry
-
-
-def run_all(prob, ga_population: int = 50, ga_generations: int = 100, seed: int = 1, modes=MODES,
-            collocation_guesses=("linear", "program", "ga"), log=print) -> list[dict]:
-    """Every method on `prob`: the network in each mode, the GA, the collocation reference."""
-    from solver.baselines.collocation import solve_collocation
-    from solver.baselines.ga import run_ga
-    entries = [run_network(prob, m, log) for m in modes]
-    t = time.perf_counter()
-    ga = run_ga(prob, pop_size=ga_population, n_gen=ga_generations, seed=seed)
-    log(f"GA: {ga.n_evals} evaluations in {ga.wall_time_s:.2f} s; best fitness {ga.fitness:.1f}, "
-        f"t_f = {ga.summary['flight_time_s']:.2f} s, max |q alpha| = {ga.summary['max_q_alpha']:.0f} Pa rad")
-    entries.append(dict(method="GA", kind="ga", available=True, result=ga, wall_total_s=time.perf_counter() - t))
-    t = time.perf_counter()
-    co = solve_collocation(prob, guesses=collocation_guesses, ga_program=ga.params(),
-                           verbose=True)
-    log(f"collocation: {co.status} from the {co.guess!r} guess, t_f = {co.t_f:.3f} s, "
-        f"{co.wall_time_s:.1f} s, {co.iterations} IPOPT iterations")
-    entries.append(dict(method="collocation", kind="collocation", available=True, result=co,
-                        wall_total_s=time.perf_counter() - t))
-    return entries
-
-
-# ---------------------------------------------------------------------------------------------
-# Table rows
-
-def _finite(x):
-    return x is not None and isinstance(x, (int, float, np.floating)) and math.isfinite(float(x))
-
-
-def method_row(prob, e: dict) -> dict:
-    """One table row (plain floats/None), the same fields for every method."""
-    row = dict(method=e["method"], available=e.get("available", False))
-    if not row["available"]:
-        row["status"] = e.get("error", "not run")
-        return row
-    mi = prob.mission
-    if e["kind"] == "network":
-        sol = e["solution"]
-        s, r, tr = sol.summary, sol.resim, sol.trajectory
-        h_f, V_f, g_f = float(tr["h"][-1]), float(tr["V"][-1]), float(tr["gamma"][-1])
-        left = s["stage2_propellant_left_kg"]
-        row.update(status=sol.status, flight_time_s=s["flight_time_s"], final_mass_kg=s["final_mass_kg"],
-                   dh_m=h_f - prob.target_altitude, dV_m_s=s["dV_m_s"], dV_pct=100 * s["dV_rel"],
-                   dgamma_deg=s["dgamma_deg"], max_q_kpa=s["max_q_pa"] / 1e3, max_q_alpha=s["max_q_alpha"],
-                   wall_time_s=s["solve_time_s"], wall_total_s=e["wall_total_s"],
-                   evaluations=s.get("arcs_evaluated"), evaluations_kind="arcs",
-                   stage2_propellant_left_kg=left)
-        within = within_target(prob, h_f, V_f, g_f)
-    else:
-        res = e["result"]
-        s, r = res.summary, res.resim
-        within = bool(s["within_tolerance"])
-        row.update(status=s["status"], flight_time_s=s["flight_time_s"], final_mass_kg=s["final_mass_kg"],
-                   dh_m=s["dh_m"], dV_m_s=s["dV_m_s"], dV_pct=100 * s["dV_rel"], dgamma_deg=s["dgamma_deg"],
-                   max_q_kpa=s["max_q_pa"] / 1e3, max_q_alpha=s["max_q_alpha"], wall_time_s=res.wall_time_s,
-                   wall_total_s=e["wall_total_s"], stage2_propellant_left_kg=s["stage2_propellant_left_kg"])
-        if e["kind"] == "ga":
-            row.update(evaluations=res.n_evals, evaluations_kind="flights")
-        else:
-            row.update(evaluations=res.iterations, evaluations_kind="IPOPT iterations")
-        h_f, V_f, g_f = s["final_altitude_m"], s["final_V_m_s"], math.radians(s["final_gamma_deg"])
-    row["q_alpha_limit"] = prob.constraints.q_alpha_max
-    row["q_alpha_violation"] = max(row["max_q_alpha"] - prob.constraints.q_alpha_max, 0.0)
-    row["within_tolerance"] = within
-    row["propellant_margin_kg"] = row["stage2_propellant_left_kg"] if within else None
-    row.update(resim_status=r.get("status"), resim_final_dh_m=r.get("final_dh_m"), resim_final_dV_m_s=r.get("final_dV_m_s"),
-               resim_final_dgamma_deg=r.get("final_dgamma_deg"), resim_max_dh_m=r.get("max_dh_m"),
-               resim_max_dV_m_s=r.get("max_dV_m_s"))
-    # The re-flown trajectory's own terminal state (method's final state + divergence at its final time).
-    if all(_finite(r.get(k)) for k in ("final_dh_m", "final_dV_m_s", "final_dgamma_deg")) and \
-            abs(r.get("t_end_s", math.nan) - (row["flight_time_s"] + mi.t0)) < 1e-6:
-        hr, Vr, gr = h_f + r["final_dh_m"], V_f + r["final_dV_m_s"], g_f + math.radians(r["final_dgamma_deg"])
-        row.update(reflown_dV_pct=100 * (Vr - mi.v_f) / mi.v_f, reflown_dgamma_deg=math.degrees(gr - mi.gamma_f),
-                   reflown_dh_m=hr - prob.target_altitude, reflown_within_tolerance=within_target(prob, hr, Vr, gr))
-    else:
-        row.update(reflown_dV_pct=None, reflown_dgamma_deg=None, reflown_dh_m=None, reflown_within_tolerance=False)
-    return {k: (float(v) if isinstance(v, (np.floating, np.integer)) and not isinstance(v, bool) else v)
-            for k, v in row.items()}
 
 
 def _fmt(v, fmt=".2f", na="n/a"):
@@ -379,7 +274,7 @@ def _notes(prob, entries, rows) -> list[str]:
                      f"(sampled every 0.1 s). Mesh {co.n_intervals[0]} + {co.n_intervals[1]} intervals, Radau degree 3, "
                      f"piecewise-constant alpha. Every run: {runs}.")
         mc, mx = co.model_check["smooth"], co.model_check.get("exact")
-        txt = (f"Collocation model check: max relative error of the atmosphere interpolants against solver.physics "
+        txt = (f"Collocation model check: max relative error of the atmosphere interpolants against solver.model.physics "
                f"rho {mc['max_rel_err_rho']:.1e}, p {mc['max_rel_err_p']:.1e}, a {mc['max_rel_err_a']:.1e}. "
                f"The continuation's B-spline aero differs from the tables by up to C_L {mc['max_abs_err_cl']:.3f}, "
                f"C_D {mc['max_abs_err_cd']:.3f} (transonic overshoot)")
@@ -419,7 +314,7 @@ def _notes(prob, entries, rows) -> list[str]:
                      f"gamma off by {pp['dgamma_deg']:.2f} deg; its re-simulation ends "
                      f"{_fmt(pp['resim_final_dh_m'], '.3g')} m away in altitude "
                      f"({ent['network-paper']['solution'].resim.get('status')}). The grid's chord geometry is not "
-                     f"flyable (MODEL.md). Its curves are plotted as they are; the axes are clipped to the range of the "
+                     f"flyable (docs/MODEL.md). Its curves are plotted as they are; the axes are clipped to the range of the "
                      f"other methods, so the paper-mode curves leave the frame.")
     for e in entries:
         if not e.get("available"):
@@ -435,6 +330,7 @@ def write_report(prob, entries: list[dict], out: Path, args_dict: dict | None = 
     table = markdown_table(rows, ref_wall)
     figs = make_figures(prob, entries, out)
     npz = save_trajectories(entries, out / "trajectories.npz")
+    TOL_V_REL, TOL_GAMMA_RAD = prob.tolerances
     meta = dict(problem_source=prob.source, grid=dict(m=prob.grid.m, n=prob.grid.n, K=prob.grid.K),
                 machine=dict(platform=platform.platform(), python=platform.python_version(),
                              processor=platform.processor()), args=args_dict or {}, total_wall_time_s=wall_total,
@@ -451,7 +347,7 @@ def write_report(prob, entries: list[dict], out: Path, args_dict: dict | None = 
           f"K = {prob.grid.K} (paper mode; the dynamic mode uses its own settings).", "",
           "## Comparison", "", table, "",
           "Columns: terminal errors are V - V_f, gamma - gamma_f and h - h_f of the method's own final state. "
-          "*Re-sim* is the method's control history re-flown with solver.simulate (solve_ivp DOP853, rtol 1e-10) "
+          "*Re-sim* is the method's control history re-flown with solver.model.simulate (solve_ivp DOP853, rtol 1e-10) "
           "and compared at the method's own times; *re-flown within tol* applies the tolerances "
           f"(|V - V_f| <= {100 * TOL_V_REL:.1f} %, |gamma - gamma_f| <= {math.degrees(TOL_GAMMA_RAD):.1f} deg, "
           f"|h - h_f| <= {TOL_H_M / 1e3:.0f} km) to the re-flown state. *Propellant margin* is the stage-2 propellant "
@@ -473,7 +369,7 @@ def write_report(prob, entries: list[dict], out: Path, args_dict: dict | None = 
 
 def run_compare(args) -> int:
     """Entry point of `launch.py compare`."""
-    from .cli import problem_from_args
+    from .problem_args import problem_from_args
     t = time.perf_counter()
     prob = problem_from_args(args)
     out = Path(args.out)

@@ -13,10 +13,8 @@ import numpy as np
 import trimesh
 from PIL import Image
 
-from solver.grid import layer_radii, range_angles
-from solver.problem import ASSETS
-
-EARTH_TEXTURE = ASSETS / "earth_bmng_1024.jpg"
+from solver import mode_of
+from solver.model.resources import EARTH_TEXTURE
 POINT_BUDGET = 200_000          # labels shown at most; above it the field is decimated
 DEFAULT_EXAGGERATION = 8.0      # the 250 km band is a hairline on the globe at 1x
 DYNAMIC_FRAME_BETA = 0.3        # rad, framed before the first dynamic-mode result says how far it flies
@@ -100,25 +98,27 @@ def earth_mesh(R0: float, texture=EARTH_TEXTURE, n_lat: int = 64, n_lon: int = 1
 class LabelField:
     """The labels of one solve as display points, filled layer by layer, decimated to a budget.
 
-    Paper mode has fixed grid nodes (layer radius x range angle), so every node is shown and coloured
-    as not yet swept / unreached / reached. Other modes have labels at their landed positions: only
-    reached labels exist.
+    A mode with fixed grid nodes (ArcModel.grid_nodes: layer radius x range angle) shows every node,
+    coloured as not yet swept / unreached / reached. Other modes have labels at their landed positions:
+    only reached labels exist.
     """
 
     def __init__(self, problem, budget: int = POINT_BUDGET):
-        g = problem.grid
-        self.n, self.budget = problem.n_layers, budget
-        self.fixed = problem.options.mode == "paper"
+        mode = mode_of(problem)
+        self.n, self.budget = mode.layers(problem), budget
+        nodes = mode.grid_nodes(problem)
+        self.fixed = nodes is not None
         self.total = 0          #: labels (or nodes) the full field has
         if self.fixed:
-            self.stride = max(1, math.ceil(g.m * g.n / budget))
-            cols = np.arange(0, g.m, self.stride)
+            m, n = len(nodes), self.n
+            self.stride = max(1, math.ceil(m * n / budget))
+            cols = np.arange(0, m, self.stride)
             self._cols, nc = cols, len(cols)
-            self.r = np.repeat(layer_radii(problem), nc)
-            self.beta = np.tile(range_angles(problem)[cols], g.n)
-            self.p = np.full(g.n * nc, np.inf)
-            self.swept = np.zeros(g.n * nc, bool)
-            self.total = g.m * g.n
+            self.r = np.repeat(mode.layer_radii(problem), nc)
+            self.beta = np.tile(nodes[cols], n)
+            self.p = np.full(n * nc, np.inf)
+            self.swept = np.zeros(n * nc, bool)
+            self.total = m * n
         else:
             self.stride = 1
             self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
@@ -230,9 +230,9 @@ class SceneView:
     def set_problem(self, problem) -> None:
         """Place the site, plane, orbit (mission) and an empty label field (grid) for `problem`."""
         with self._lock:
-            mi, g = problem.mission, problem.grid
-            key = (mi.latitude, mi.longitude, mi.azimuth, mi.R0, problem.target_altitude, g.beta_max, mi.h0,
-                   problem.options.mode)
+            mi = problem.mission
+            key = (mi.latitude, mi.longitude, mi.azimuth, mi.R0, problem.target_altitude, mi.h0,
+                   mode_of(problem).range_extent(problem))
             self.problem = problem
             self.plane = Plane.from_mission(mi)
             self.t1 = problem.vehicle.t1
@@ -255,12 +255,14 @@ class SceneView:
             self._draw_curtain()
 
     def _draw_curtain(self) -> None:
-        """Radial edges of the flight plane's grid region: launch, and (paper mode) the last range node.
+        """Radial edges of the flight plane's grid region: launch, and the grid's last range node (a mode
+        with a fixed range extent).
 
         Lines, not a translucent fill: a fill coplanar with the labels hides them in the depth test.
         """
         pl, mi, prob = self.plane, self.problem.mission, self.problem
-        b = [mi.beta0] + ([mi.beta0 + prob.grid.beta_max] if prob.options.mode == "paper" else [])
+        extent = mode_of(prob).range_extent(prob)
+        b = [mi.beta0] + ([mi.beta0 + extent] if extent is not None else [])
         lo = pl.xyz(np.full(len(b), mi.R0 + mi.h0), b, self.k)
         hi = pl.xyz(np.full(len(b), mi.R0 + prob.target_altitude), b, self.k)
         self.curtain.points = np.stack([lo, hi], axis=1)
@@ -355,10 +357,11 @@ class SceneView:
 
     # ------------------------------------------------------------------ camera
     def frame_range(self) -> float:
-        """rad, the range angle the camera frames: the paper grid's, or the shown flight's downrange."""
+        """rad, the range angle the camera frames: the grid's, or the shown flight's downrange."""
         prob = self.problem
-        if prob.options.mode == "paper":
-            return prob.grid.beta_max
+        extent = mode_of(prob).range_extent(prob)
+        if extent is not None:
+            return extent
         if self.traj is not None:
             return max(1.3 * float(np.nanmax(self.traj["beta"]) - prob.mission.beta0), MIN_FRAME_BETA)
         return DYNAMIC_FRAME_BETA

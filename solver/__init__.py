@@ -1,11 +1,15 @@
 """Launch-vehicle ascent trajectories on a layered network (Zardashti and Rahimi 2020), with a flyable mode.
 
-The public API: load a Problem, solve it, read the Solution.
+The public API: load a Problem, solve it, read the Solution. Layers, each importing only those below it:
+solver.model (problem, schema, physics, simulate) <- solver.network (grid, sweep, modes, solve) and
+solver.baselines (GA, collocation) <- this package's API <- explorer.
 """
-from .problem import (AlphaProgram, Constraints, DynamicSettings, Grid, Mission, Options, Problem, ProblemError,
-                      Vehicle, Weights, default_problem, load_problem)
-from .solution import Solution, summary_rows
-from .solve import resimulate_solution, solve
+from .model.problem import (AlphaProgram, Constraints, DataFiles, DynamicSettings, Grid, Mission, Options, Problem,
+                            ProblemError, Vehicle, Weights, build_problem, default_problem, flat_values, load_problem)
+from .network.modes import MODES, mode_class, mode_of
+from .network.solution import Solution, summary_rows
+from .network.solve import resimulate_solution, solve
 
-__all__ = ["AlphaProgram", "Constraints", "DynamicSettings", "Grid", "Mission", "Options", "Problem", "ProblemError",
-           "Solution", "Vehicle", "Weights", "default_problem", "load_problem", "resimulate_solution", "solve", "summary_rows"]
+__all__ = ["AlphaProgram", "Constraints", "DataFiles", "DynamicSettings", "Grid", "MODES", "Mission", "Options",
+           "Problem", "ProblemError", "Solution", "Vehicle", "Weights", "build_problem", "default_problem",
+           "flat_values", "load_problem", "mode_class", "mode_of", "resimulate_solution", "solve", "summary_rows"]

@@ -1,10 +1,10 @@
-"""A naive pure-Python twin of the `paper` mode's layer sweep, written from MODEL.md (mode `paper`).
+"""A naive pure-Python twin of the `paper` mode's layer sweep, written from docs/MODEL.md (mode `paper`).
 
-Plain loops and `math`; no call into solver.kernels_paper, solver.grid or solver.sweep. The atmosphere and
-the aero tables come from solver.physics (tested on their own in test_core_physics.py). Indices are 0-based:
+Plain loops and `math`; no call into solver.network.modes.kernels_paper, solver.network.grid or solver.network.sweep. The atmosphere and
+the aero tables come from solver.model.physics (tested on their own in test_core_physics.py). Indices are 0-based:
 layer j = 0..n-1 (0 = launch altitude), node i = 0..m-1 (0 = launch range angle), launch node (0, 0).
 
-Arc (k, j-1) -> (i, j), from the state (t, V, gamma_in, m) stored at (k, j-1), as MODEL.md states it:
+Arc (k, j-1) -> (i, j), from the state (t, V, gamma_in, m) stored at (k, j-1), as docs/MODEL.md states it:
   ds      = the chord between the two grid points (law of cosines, eq 17), written as the chord vector
             (r_i cos db - r_k, r_i sin db) in the frame of node k, which is the same length without the
             cancellation of r_i^2 + r_k^2 - 2 r_i r_k cos db
@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 
 from solver import Weights, default_problem
-from solver.params import pack
-from solver.physics import aero_coeffs, atmosphere, invert_cl
+from solver.model.params import pack
+from solver.model.physics import aero_coeffs, atmosphere, invert_cl
 
 G0_STD = 9.80665   # m/s^2, the mass-flow g0 of eq 7 (Isp in seconds)
 
@@ -92,7 +92,7 @@ def alpha_program(s: Setup, t: float) -> float:
 
 
 def stage_of(s: Setup, t: float) -> int:
-    """MODEL.md: stage 1 for t <= t1, stage 2 for t1 < t <= t2, none after."""
+    """docs/MODEL.md: stage 1 for t <= t1, stage 2 for t1 < t <= t2, none after."""
     if t <= s.t1:
         return 1
     if t <= s.t2:

@@ -5,11 +5,13 @@ import numpy as np
 import pytest
 
 from solver import default_problem
-from solver.baselines.common import TOL_GAMMA_RAD, TOL_V_REL, initial_state, resimulate_baseline
+from solver.baselines.common import initial_state, resimulate_baseline
+from solver.model.constants import DEFAULT_GAMMA_TOLERANCE_RAD as TOL_GAMMA_RAD
+from solver.model.constants import DEFAULT_SPEED_TOLERANCE as TOL_V_REL
 from solver.baselines.fastsim import NR, R_M, R_R, R_STATUS, R_T, R_V, ST_TARGET, core_tables, rk4_program
 from solver.baselines.ga import bounds, fast_flight, fitness, run_ga
-from solver.params import pack
-from solver.simulate import ProgramAlpha, fly
+from solver.model.params import pack
+from solver.model.simulate import ProgramAlpha, fly
 
 DEG = math.pi / 180
 
@@ -53,7 +55,7 @@ def test_ga_reports_its_violations_honestly(prob, ga7):
 
 
 def test_fast_rk4_matches_solve_ivp(prob):
-    """The GA's fixed-step RK4 against solver.simulate.fly at rtol 1e-10, on a program that crosses t1."""
+    """The GA's fixed-step RK4 against solver.model.simulate.fly at rtol 1e-10, on a program that crosses t1."""
     x = np.array([8.0, 6.0 * DEG, 30.0, -3.0 * DEG])
     r, t, y, alpha, p2, P, tab = fast_flight(prob, x, dt=0.2)
     fl = fly(p2, ProgramAlpha(P), 0.0, initial_state(p2), float(P[5]), stop_altitude=p2.target_altitude, P=P, tab=tab)
@@ -121,12 +123,14 @@ def test_compare_report_end_to_end(prob, tmp_path):
     """The report folder from every method on a small paper grid: table rows, JSON, figures."""
     import json
 
-    from explorer.report import run_all, write_report
+    from explorer.report import write_report
+    from solver.compare import run_all
     p = prob.replace(grid={"m": 200, "n": 30, "K": 30})
     entries = run_all(p, ga_population=6, ga_generations=3, seed=3, collocation_guesses=("linear",), log=lambda *a: None)
     rows = write_report(p, entries, tmp_path)
     names = [r["method"] for r in rows]
-    assert names == ["network-paper", "network-dynamic", "GA", "collocation"]
+    from solver import MODES
+    assert names == [f"network-{m}" for m in MODES] + ["GA", "collocation"]
     for f in ("report.md", "comparison.json", "comparison.md", "trajectories.npz", "fig_h.png", "fig_V.png", "fig_m.png",
               "fig_alpha.png", "fig_q_alpha.png", "fig_2-6.png", "fig_resim.png"):
         assert (tmp_path / f).stat().st_size > 0, f

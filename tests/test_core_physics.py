@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from solver import default_problem
-from solver.constants import DEG
-from solver.kernels_paper import coeff_at, invert_at
-from solver.params import P_AERO_SCALE, P_MU, P_R0, P_THRUST_SCALE, pack
-from solver.physics import _bracket, aero_coeffs, aero_v, atmosphere_v, invert_cl, invert_cl_v
-from solver.problem import _read_csv
-from solver.simulate import ProgramAlpha, fly
+from solver.model.constants import DEG
+from solver.network.modes.kernels_paper import coeff_at, invert_at
+from solver.model.params import P_AERO_SCALE, P_MU, P_R0, P_THRUST_SCALE, pack
+from solver.model.physics import _bracket, aero_coeffs, aero_v, atmosphere_v, invert_cl, invert_cl_v
+from solver.model.problem import _read_csv
+from solver.model.simulate import ProgramAlpha, fly
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 
@@ -136,9 +136,10 @@ def test_density_between_rows_where_the_table_is_dense_enough(packed):
     assert not _between_errors(tab, WITHIN_5_PERCENT_NOW)
 
 
-@pytest.mark.xfail(strict=True, reason="assets/atmosphere/us1976_above_86km.csv is too coarse: log-interpolation between "
-                   "its 12 rows is 6-24 % off the 1976 standard at 115-180 km and 45-130 % off at 600-900 km. Fix: add "
-                   "the 1976 rows at 115, 130, 140, 160, 175, 180, 600, 700, 800 and 900 km")
+@pytest.mark.xfail(strict=True, reason="log-interpolating the 19 rows of assets/atmosphere/us1976_above_86km.csv is "
+                   "within 5 % of the 1976 standard at every altitude checked but 140 km, where density is +7.4 % off "
+                   "(130-150 km is the widest gap for the curvature of log rho there). Fix: a 1976 row at 140 km, or "
+                   "a cubic (PCHIP) interpolation of log rho and log p between the rows")
 def test_density_and_pressure_between_rows_within_5_percent(packed):
     _, _, tab = packed
     bad = _between_errors(tab, sorted(US1976_BETWEEN))

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from solver import ProblemError, Weights, default_problem, load_problem
-from solver.constants import DEG
-from solver.problem import DEFAULT_VEHICLE
+from solver import ProblemError, Weights, default_problem, load_problem, mode_of, solve
+from solver.model.constants import DEG
+from solver.model.resources import DEFAULT_VEHICLE
 
 REPO = Path(__file__).resolve().parent.parent
 NAN = float("nan")
@@ -71,20 +71,26 @@ def test_replace_updates_and_keeps_the_rest(prob):
 
 # ------------------------------------------------------------------------------------------- bad values
 
+def with_stage(prob, i: int, **changes):
+    """The vehicle with stage i (0-based) changed: a Stage is checked by the Vehicle that holds it."""
+    st = list(prob.vehicle.stages)
+    st[i] = dataclasses.replace(st[i], **changes)
+    return dataclasses.replace(prob.vehicle, stages=tuple(st))
+
+
 def test_negative_propellant_mass(prob):
-    st = prob.vehicle.stages[0]
-    expect(lambda: dataclasses.replace(st, propellant_mass=-5.0), "stage[stage-1].propellant_mass", "in (0, inf", "-5.0")
+    expect(lambda: with_stage(prob, 0, propellant_mass=-5.0), "stage.1.propellant_mass", "in (0, 1e+07] kg", "-5.0")
 
 
 def test_negative_inert_and_upper_mass(prob):
-    expect(lambda: dataclasses.replace(prob.vehicle.stages[1], inert_mass=-1.0), "stage[stage-2].inert_mass",
-           "in [0, inf", "-1.0")
-    expect(lambda: dataclasses.replace(prob.vehicle, upper_mass=-150.0), "vehicle.upper_mass", "in [0, inf", "-150.0")
+    expect(lambda: with_stage(prob, 1, inert_mass=-1.0), "stage.2.inert_mass", "in [0, 1e+07] kg", "-1.0")
+    expect(lambda: dataclasses.replace(prob.vehicle, upper_mass=-150.0), "vehicle.upper_mass", "in [0, 1e+06] kg",
+           "-150.0")
 
 
 def test_negative_mass_in_the_vehicle_file(tmp_path):
     path = toml_with(tmp_path, ("propellant_mass = 4600.0", "propellant_mass = -4600.0"))
-    expect(lambda: load_problem(path), "stage[stage-2].propellant_mass", "in (0, inf", "-4600.0")
+    expect(lambda: load_problem(path), "stage.2.propellant_mass", "in (0, 1e+07] kg", "-4600.0")
 
 
 def test_weights_must_sum_to_one(prob):
@@ -97,19 +103,22 @@ def test_weights_must_sum_to_one(prob):
 def test_K_larger_than_m(prob):
     with pytest.raises(ProblemError) as ei:
         prob.replace(grid={"K": 5000})
-    assert str(ei.value) == "grid.K: must be an integer in [1, 4000], got 5000"    # the API.md example
+    assert str(ei.value) == "grid.K: must be an integer in [1, 4000] (K <= grid.m), got 5000"   # the API.md example
     expect(lambda: prob.replace(grid={"m": 100}), "grid.K", "an integer in [1, 100]", "300")
 
 
 def test_m_below_two(prob):
     expect(lambda: prob.replace(grid={"m": 1, "K": 1}), "grid.m", "an integer in [2, 100000]", "1")
     expect(lambda: prob.replace(grid={"n": 1}), "grid.n", "an integer in [2, 10000]", "1")
-    expect(lambda: prob.replace(grid={"K": 0}), "grid.K", "[1, 4000]", "0")
+    expect(lambda: prob.replace(grid={"K": 0}), "grid.K", "[1, 100000]", "0")
     expect(lambda: prob.replace(grid={"m": 10.5, "K": 5}), "grid.m", "an integer", "10.5")
 
 
 def test_unknown_mode_and_choices(prob):
-    expect(lambda: prob.replace(options={"mode": "fast"}), "options.mode", "one of 'paper', 'dynamic'", "'fast'")
+    # The registry of modes belongs to the network: an unknown mode is refused where a mode is looked up.
+    expect(lambda: mode_of(prob.replace(options={"mode": "fast"})), "options.mode", "one of 'dynamic', 'paper'",
+           "'fast'")
+    expect(lambda: solve(prob.replace(options={"mode": "fast"})), "options.mode", "one of 'dynamic', 'paper'", "'fast'")
     expect(lambda: prob.replace(options={"paper_cost": "cheap"}), "options.paper_cost", "one of", "'cheap'")
     expect(lambda: prob.replace(grid={"beta_spacing": "cubic"}), "grid.beta_spacing", "'quadratic', 'linear'",
            "'cubic'")
@@ -117,8 +126,10 @@ def test_unknown_mode_and_choices(prob):
 
 
 def test_unknown_field_and_section(prob):
-    expect(lambda: prob.replace(grid={"mm": 3}), "grid.mm", "one of", "'mm'")
-    expect(lambda: prob.replace(gird={"m": 3}), "gird", "a Problem section", "'gird'")
+    with pytest.raises(ProblemError, match=r"^grid.mm: unknown key \(did you mean 'grid.m'\?\)$"):
+        prob.replace(grid={"mm": 3})
+    with pytest.raises(ProblemError, match=r"^gird: unknown Problem section \(did you mean 'grid'\?\)$"):
+        prob.replace(gird={"m": 3})
 
 
 def test_non_number_where_a_number_is_expected(prob):
@@ -161,8 +172,7 @@ def test_nan_or_inf_in_any_numeric_field(prob, sec, name, bad):
 
 @pytest.mark.parametrize("name", ["propellant_mass", "inert_mass", "vacuum_thrust", "vacuum_isp", "nozzle_exit_area"])
 def test_nan_in_a_stage(prob, name):
-    expect(lambda: dataclasses.replace(prob.vehicle.stages[0], **{name: NAN}), f"stage[stage-1].{name}", "finite",
-           "nan")
+    expect(lambda: with_stage(prob, 0, **{name: NAN}), f"stage.1.{name}", "finite", "nan")
 
 
 def test_nan_in_the_vehicle(prob):
@@ -208,7 +218,7 @@ def test_vehicle_file_missing_a_required_key(tmp_path):
     path = toml_with(tmp_path, ("reference_diameter = 1.5", ""))
     expect(lambda: load_problem(path), "vehicle.reference_diameter", "present in the vehicle file", "'missing'")
     path = toml_with(tmp_path, ("vacuum_isp = 295.0", ""))
-    expect(lambda: load_problem(path), "stage[1].vacuum_isp", "present in the vehicle file", "'missing'")
+    expect(lambda: load_problem(path), "stage.2.vacuum_isp", "present in the vehicle file", "'missing'")
 
 
 def test_vehicle_file_missing_a_table(tmp_path):
@@ -219,7 +229,7 @@ def test_vehicle_file_missing_a_table(tmp_path):
 
 def test_vehicle_file_non_number(tmp_path):
     path = toml_with(tmp_path, ("reference_diameter = 1.5", 'reference_diameter = "wide"'))
-    expect(lambda: load_problem(path), "vehicle.reference_diameter", "a finite number in (0, inf", "'wide'")
+    expect(lambda: load_problem(path), "vehicle.reference_diameter", "a finite number in (0, 20] m", "'wide'")
     path = toml_with(tmp_path, ("alpha_max = 20.0", 'alpha_max = "twenty"'))
     expect(lambda: load_problem(path), "constraints.alpha_max", "a finite number", "'twenty'")
     path = toml_with(tmp_path, ("[constants]", '[grid]\nm = "many"\n\n[constants]'))
@@ -227,23 +237,23 @@ def test_vehicle_file_non_number(tmp_path):
 
 
 def test_vehicle_file_sections_override(tmp_path):
-    path = toml_with(tmp_path, ("[constants]", '[grid]\nm = 40\nK = 7\nbeta_max_deg = 2.0\n\n[options]\n'
-                                              'mode = "paper"\ngamma_tolerance_deg = 1.5\n\n[constants]'))
+    path = toml_with(tmp_path, ("[constants]", '[grid]\nm = 40\nK = 7\nbeta_max = 2.0\n\n[options]\n'
+                                              'mode = "paper"\ngamma_tolerance = 1.5\n\n[constants]'))
     p = load_problem(path)
     assert (p.grid.m, p.grid.K) == (40, 7)
     assert p.grid.beta_max == pytest.approx(2.0 * DEG)
     assert p.options.gamma_tolerance == pytest.approx(1.5 * DEG)
     path = toml_with(tmp_path, ("[constants]", '[options]\nmode = "warp"\n\n[constants]'))
-    expect(lambda: load_problem(path), "options.mode", "one of", "'warp'")
+    expect(lambda: mode_of(load_problem(path)), "options.mode", "one of", "'warp'")
 
 
 # ------------------------------------------------------------------------------------------- the CLI
 
 def test_cli_reports_a_bad_input_in_one_line(tmp_path):
-    r = subprocess.run([sys.executable, "launch.py", "solve", "--K", "5000", "--out", str(tmp_path / "out")],
+    r = subprocess.run([sys.executable, "launch.py", "solve", "--grid.K", "5000", "--out", str(tmp_path / "out")],
                        cwd=REPO, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, (r.stdout, r.stderr)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert lines == ["error: grid.K: must be an integer in [1, 4000], got 5000"], r.stderr
+    assert lines == ["error: grid.K: must be an integer in [1, 4000] (K <= grid.m), got 5000"], r.stderr
     assert "Traceback" not in r.stderr + r.stdout
     assert not (tmp_path / "out").exists()

@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import solver.solution as solution_mod
-import solver.sweep as sweep_mod
+import solver.network.solution as solution_mod
+import solver.network.sweep as sweep_mod
 from naive import paper_problem
 from solver import Solution, solve, summary_rows
-from solver.layout import NS, S_BETA, S_R
-from solver.params import pack
-from solver.physics import atmosphere_v
-from solver.solution import STATUSES, TRAJECTORY_COLUMNS, UNITS
+from solver.network.layout import NS, S_BETA, S_R
+from solver.model.params import pack
+from solver.model.physics import atmosphere_v
+from solver.network.solution import STATUSES, TRAJECTORY_COLUMNS, UNITS
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = dict(m=200, n=20, K=20)
@@ -222,7 +222,7 @@ def test_no_callback_means_no_callback_work(monkeypatch):
 
 def test_cli_solve_prints_the_summary_and_writes_files(tmp_path):
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "launch.py", "solve", "--m", "200", "--n", "20", "--K", "20", "--mode", "paper",
+    r = subprocess.run([sys.executable, "launch.py", "solve", "--grid.m", "200", "--grid.n", "20", "--grid.K", "20", "--mode", "paper",
                         "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode in (0, 1), r.stderr
     assert "Traceback" not in r.stderr

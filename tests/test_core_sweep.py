@@ -13,10 +13,10 @@ from scipy.sparse.csgraph import dijkstra
 
 import naive
 from solver import Weights, solve
-from solver.constants import DEG
-from solver.grid import layer_radii, range_angles
-from solver.layout import NC, S_ALPHA, S_ALPHA_TRIM, S_GAMMA, S_M, S_T, S_V
-from solver.mode_paper import PaperModel
+from solver.model.constants import DEG
+from solver.network.grid import range_angles
+from solver.network.layout import NC, S_ALPHA, S_ALPHA_TRIM, S_GAMMA, S_M, S_T, S_V
+from solver.network.modes.paper import PaperModel
 
 # (id, grid, weights, constraints, options, other sections). Tiny grids: m 12..30, n 4..8, K 3..m.
 CASES = [
@@ -165,7 +165,7 @@ def test_optimality_conditions(runs, cid):
 
 def chord_dag(prob):
     """The field-of-view DAG with chord-length weights; node id j * m + i."""
-    r, b = layer_radii(prob), range_angles(prob)
+    r, b = PaperModel.layer_radii(prob), range_angles(prob)
     m, n, K = prob.grid.m, prob.grid.n, prob.grid.K
     rows, cols, w = [], [], []
     for j in range(1, n):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from solver import default_problem, solve
-from solver.kernels_dynamic import ARC_LANDED, fly_arc
-from solver.layout import S_BETA, S_GAMMA, S_M, S_R, S_T, S_V
-from solver.mode_dynamic import DynamicModel
+from solver.network.modes.kernels_dynamic import ARC_LANDED, fly_arc
+from solver.network.layout import S_BETA, S_GAMMA, S_M, S_R, S_T, S_V
+from solver.network.modes.dynamic import DynamicModel
 
 DEG = math.pi / 180
 
@@ -27,7 +27,7 @@ def brute_force(prob):
     model = DynamicModel(prob)
     first = model.first_layer().state[0]
     finals, costs = [], []
-    for seq in itertools.product(range(model.controls.size), repeat=model.n_layers - 1):
+    for seq in itertools.product(range(model.controls.size), repeat=DynamicModel.layers(prob) - 1):
         s = (first[S_T], first[S_V], first[S_GAMMA], first[S_M], first[S_R], first[S_BETA])
         p = model.first_layer().p[:1]
         ok = True
@@ -56,7 +56,7 @@ def test_sweep_equals_brute_force(layers, controls):
     distinct = np.unique(np.round(finals[:, :3], 9), axis=0).shape[0]
     assert top.sum() == distinct
     # The same goal rule over the brute-force set picks the same flight.
-    from solver.sweep import Layer
+    from solver.network.sweep import Layer
     lay = Layer(p=costs, parent=np.zeros(costs.size, np.int64), state=np.zeros((costs.size, 12)))
     lay.state[:, :6] = finals
     key = model.goal_key(lay, np.ones(costs.size, bool))
@@ -107,32 +107,46 @@ def test_trajectory_is_continuous_flight(default_dynamic):
     assert drop > default_dynamic.problem.vehicle.stages[0].inert_mass
 
 
+# Pinned because it refines: on this grid the closest top label misses both tolerances (V by +1.79 %, gamma by
+# +0.71 deg) and refining its last 10 arcs meets them (dV_rel +0.00145, dgamma +0.234 deg, 25 path flights, largest
+# change 4.97 deg); ~1.2 s for both solves. Chosen over the explorer's interactive grid (50 layers, 96 bins, 11 controls,
+# steps 0.75 s / 4 s), which refines too but misses unrefined by only 0.014 deg of gamma, and stops refining
+# at 92 gamma bins; this one still refines at 60 or 68 bins and at dt_max 0.45 or 0.55 s.
+REFINING_GRID = dict(layers=40, gamma_bins=64, n_controls=9)
+
+
 def test_terminal_refinement_on_a_coarse_grid():
     """A coarse network whose closest top label misses: refining its last arcs meets the tolerances."""
-    prob = default_problem(dynamic=dict(layers=50, gamma_bins=96, n_controls=11))
+    from solver.network.modes.dynamic import REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS
+    prob = default_problem(dynamic=REFINING_GRID)
     sol = solve(prob)
     s = sol.summary
+    assert s["refined"] is True, "the pinned grid no longer refines: " + sol.message
     assert sol.status == "optimal"
+    assert "refining" in sol.message
     assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
-    if s["refined"]:
-        assert "refining" in sol.message
-        assert 0 < s["refinement"]["arcs"] <= prob.dynamic.refine_arcs
-        assert s["refinement"]["max_change_deg"] <= 20.0
-        # It stops once both errors are inside half their tolerances, not at the least-squares optimum.
-        from solver.mode_dynamic import REFINE_MAX_EVALUATIONS
-        assert s["refinement"]["path_flights"] < REFINE_MAX_EVALUATIONS
-    # Refined or not, the stored trajectory is flight: the re-simulation agrees.
-    assert abs(sol.resim["final_dV_rel"]) <= 0.005
+    assert 0 < s["refinement"]["arcs"] <= prob.dynamic.refine_arcs
+    assert s["refinement"]["max_change_deg"] <= 20.0
+    # It stops once both errors are inside half their tolerances, not at the least-squares optimum.
+    assert s["refinement"]["path_flights"] < REFINE_MAX_EVALUATIONS
+    assert abs(s["dV_rel"]) <= REFINE_GOOD_ENOUGH * 0.005 and abs(s["dgamma_deg"]) <= REFINE_GOOD_ENOUGH * 0.5
+    # The refined trajectory is still flight: the re-simulation agrees, and the q*alpha limit holds.
+    r = sol.resim
+    assert r["reached_end"]
+    assert abs(r["final_dV_m_s"]) <= 0.1 and abs(r["final_dV_rel"]) <= 0.005
+    assert abs(r["final_dgamma_deg"]) <= 0.01 and abs(r["final_dh_m"]) <= 10.0
     assert s["max_q_alpha"] <= prob.constraints.q_alpha_max * (1 + 1e-9)
+    # Without the refinement the same grid misses: the refinement is what met the tolerances.
     off = solve(prob.replace(dynamic={"refine_arcs": 0}))
-    if s["refined"]:
-        assert off.status == "tolerance_not_met"
+    assert off.status == "tolerance_not_met"
+    assert off.summary["refined"] is False
+    assert abs(off.summary["dV_rel"]) > 0.005 or abs(off.summary["dgamma_deg"]) > 0.5
 
 
 def test_program_offset_controls_follow_the_alpha_program():
     """With offsets around eq 9, the commanded alpha of every arc is the program at its start plus a control."""
-    from solver.mode_dynamic import control_set
-    from solver.physics import alpha_program
+    from solver.network.modes.dynamic import control_set
+    from solver.model.physics import alpha_program
     prob = default_problem(options=dict(resimulate=False, speed_tolerance=None, gamma_tolerance=None),
                            dynamic=dict(layers=30, control_set="program_offset", control_span=4 * DEG, n_controls=5,
                                         refine_arcs=0))

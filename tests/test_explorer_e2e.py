@@ -87,7 +87,7 @@ def test_dragging_a_weight_slider_resolves_and_updates_the_summary(page, app):
     before = shown_flight_time(page)
     req0 = app.last_request_id
     w_t0 = app.last_solution.problem.weights.W_t
-    uid = page.locator("label", has_text="W_t (time").first.get_attribute("for")
+    uid = page.locator("label", has_text="W_t, time weight").first.get_attribute("for")
     root = page.locator(f'[id="{uid}"]')
     root.evaluate("e => e.scrollIntoView({block: 'center'})")   # instant; Playwright's own waits for calm frames
     thumb = root.locator("[role=slider]").bounding_box()
@@ -101,7 +101,7 @@ def test_dragging_a_weight_slider_resolves_and_updates_the_summary(page, app):
     t_end = time.monotonic() + 30
     while True:   # until the drag's last value has reached the server and nothing newer follows
         final = float(slider.get_attribute("aria-valuenow"))
-        while app.last_request_id == req0 or abs(app.controls.w_t.value - final) > 1e-9:
+        while app.last_request_id == req0 or abs(app.controls.fields["weights.W_t"].handle.value - final) > 1e-9:
             assert time.monotonic() < t_end, "the slider drag did not reach the server"
             time.sleep(0.05)
         rid = app.last_request_id
@@ -120,15 +120,16 @@ def test_dragging_a_weight_slider_resolves_and_updates_the_summary(page, app):
 
 def test_two_tabs_and_a_tab_closed_mid_solve(browser, app):
     stay, leave = open_page(browser, app), open_page(browser, app)   # one server, several tabs
-    grid = (app.controls.m.value, app.controls.n.value, app.controls.K.value)
-    app.controls.set_grid(m=2000, n=100, K=200)
+    keys = ("grid.m", "grid.n", "grid.K")
+    grid = {k: app.controls.fields[k].value for k in keys}
+    app.controls.set_values({"grid.m": 2000, "grid.n": 100, "grid.K": 200})
     req = app.request_solve()
     t_end = time.monotonic() + 30
     while app.active_request is not req:
         assert time.monotonic() < t_end
         time.sleep(0.02)
     leave.close()                                 # a tab goes away while layers stream in
-    app.controls.set_grid(*grid)
+    app.controls.set_values(grid)
     app.request_solve()                           # ...and a newer request cancels that solve
     assert app.wait_idle(120)
     with urllib.request.urlopen(app.url, timeout=5) as r:

@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 
 from explorer import app as app_mod
-from explorer.app import ExplorerApp, estimate_arcs, run, start_problem
+from explorer.app import ExplorerApp, run, start_problem
 from explorer.cli import build_parser
 from explorer.scene import POINT_BUDGET, LabelField, Plane
 from explorer.worker import SolveWorker
-from solver import default_problem
+from solver import default_problem, mode_class
 
 ROOT = Path(__file__).resolve().parent.parent
-SMALL = ["--mode", "paper", "--m", "200", "--n", "30", "--K", "30"]
+SMALL = ["--mode", "paper", "--grid.m", "200", "--grid.n", "30", "--grid.K", "30"]
 
 
 def args_for(tmp_path, *extra):
@@ -49,6 +49,15 @@ def drawn(a: ExplorerApp, sol) -> bool:
     return pts.shape == (len(xyz) - 1, 2, 3) and np.allclose(pts[:, 0], xyz[:-1]) and np.allclose(pts[-1, 1], xyz[-1])
 
 
+def field(a: ExplorerApp, key: str):
+    """The GUI handle of a schema field."""
+    return a.controls.fields[key].handle
+
+
+def preset(a: ExplorerApp, mode: str, kind: str):
+    return next(b for b, m, k in a.controls.presets if m.name == mode and k == kind)
+
+
 def press(button) -> None:
     """A programmatic click (the handlers get an event without a client)."""
     button.value = True
@@ -59,7 +68,9 @@ def test_scene_and_gui_exist_and_a_solve_draws_the_trajectory(app):
     assert sol is not None and sol.status in ("optimal", "tolerance_not_met")
     for h in (sc.earth, sc.labels, sc.orbit, sc.track, sc.site, sc.traj_line, sc.goal, sc.staging):
         assert h is not None
-    for h in (c.w_t, c.w_v, c.w_g, c.m, c.n, c.K, c.mode, c.t0, c.qa_max, c.tol_v, c.vehicle, c.exaggeration,
+    keys = ("weights.W_t", "weights.W_V", "weights.W_gamma", "grid.m", "grid.n", "grid.K", "options.mode",
+            "alpha_program.vertical_time", "constraints.q_alpha_max", "options.speed_tolerance")
+    for h in (*(c.fields[k].handle for k in keys), c.vehicle, c.exaggeration,
               c.solve_btn, c.cancel_btn, c.save_btn, c.record_btn, app.panels.progress):
         assert h is not None
     n_pts = len(sol.trajectory["t"])
@@ -76,8 +87,8 @@ def test_scene_and_gui_exist_and_a_solve_draws_the_trajectory(app):
 def test_slider_change_resolves_and_updates_trajectory(app):
     before = app.scene.traj_line.points.copy()
     first = app.last_solution
-    app.controls.w_t.value = 0.9
-    app.controls.w_v.value = 0.05
+    field(app, "weights.W_t").value = 0.9
+    field(app, "weights.W_V").value = 0.05
     assert app.wait_idle(60)
     sol = app.last_solution
     assert sol is not first and sol.problem is app.last_requested
@@ -89,10 +100,10 @@ def test_slider_change_resolves_and_updates_trajectory(app):
 
 def test_bad_value_is_rejected_with_a_message(app):
     req = app.last_requested
-    app.controls.K.value = 500          # K > m = 200: ProblemError
+    field(app, "grid.K").value = 500          # K > m = 200: ProblemError
     assert app.last_requested is req    # nothing was queued
     assert "invalid input" in app.panels.status.content and "grid.K" in app.panels.status.content
-    app.controls.K.value = 20
+    field(app, "grid.K").value = 20
     assert app.wait_idle(60) and app.last_solution.problem.grid.K == 20
     assert responsive(app)
 
@@ -100,7 +111,8 @@ def test_bad_value_is_rejected_with_a_message(app):
 def test_fifty_random_slider_changes_latest_wins(app):
     rng = random.Random(4)
     c = app.controls
-    sliders = [(c.w_t, 0.0, 1.0), (c.w_v, 0.05, 1.0), (c.w_g, 0.05, 1.0), (c.t0, 0.0, 20.0), (c.K, 5, 30)]
+    sliders = [(field(app, k), lo, hi) for k, lo, hi in (("weights.W_t", 0.0, 1.0), ("weights.W_V", 0.05, 1.0),
+               ("weights.W_gamma", 0.05, 1.0), ("alpha_program.vertical_time", 0.0, 20.0), ("grid.K", 5, 30))]
     done_before = app.worker.completed
     t0 = time.monotonic()
     gaps = np.array([rng.uniform(0.0, 1.0) for _ in range(50)])
@@ -126,7 +138,7 @@ def test_fifty_random_slider_changes_latest_wins(app):
 
 def test_cancel_keeps_last_good_trajectory_grey(app):
     good = app.shown_solution
-    app.controls.set_grid(m=2000, n=100, K=300)      # ~55 M arcs: warns, and takes long enough to cancel
+    app.controls.set_values({"grid.m": 2000, "grid.n": 100, "grid.K": 300})      # ~55 M arcs: warns, and takes long enough to cancel
     req = app.request_solve()
     t_end = time.monotonic() + 30
     while app.active_request is not req or app._field.layers_done < 3:
@@ -147,15 +159,15 @@ def test_missing_mode_is_a_notification_not_a_crash(app, monkeypatch):
 
     def fake(problem, on_layer=None, cancel=None):
         if problem.options.mode == "dynamic":
-            raise ModuleNotFoundError("No module named 'solver.mode_dynamic'")
+            raise ModuleNotFoundError("No module named 'solver.network.modes.dynamic'")
         return real(problem, on_layer=on_layer, cancel=cancel)
     monkeypatch.setattr(app_mod, "solve", fake)
     good = app.shown_solution
-    app.controls.mode.value = "dynamic"
+    field(app, "options.mode").value = "dynamic"
     assert app.wait_idle(60)
-    assert "error" in app.panels.status.content and "mode_dynamic" in app.panels.status.content
+    assert "error" in app.panels.status.content and "modes.dynamic" in app.panels.status.content
     assert app.shown_solution is good and app.scene.traj_line.visible
-    app.controls.mode.value = "paper"
+    field(app, "options.mode").value = "paper"
     assert app.wait_idle(60) and app.last_solution.problem.options.mode == "paper"
 
 
@@ -271,8 +283,9 @@ def test_paper_grid_is_decimated_and_warned():
     prob = default_problem(options={"mode": "paper"}, grid=dict(m=4000, n=200, K=300))
     f = LabelField(prob)
     assert f.total == 800_000 and f.shown <= POINT_BUDGET and f.stride == 4
-    assert estimate_arcs(prob) > 150e6
-    assert estimate_arcs(default_problem(options={"mode": "paper"}, grid=dict(m=600, n=60, K=60))) < 5e6
+    est = mode_class("paper").estimate_arcs
+    assert est(prob) > 150e6
+    assert est(default_problem(options={"mode": "paper"}, grid=dict(m=600, n=60, K=60))) < 5e6
 
 
 def test_dynamic_field_is_decimated_only_above_the_budget():
@@ -291,41 +304,40 @@ def test_dynamic_field_is_decimated_only_above_the_budget():
 def test_start_problem_uses_an_interactive_grid_unless_flags_say_otherwise(tmp_path):
     p = start_problem(args_for(tmp_path, "--mode", "paper"))
     assert (p.grid.m, p.grid.n, p.grid.K) == (600, 60, 60)
-    p = start_problem(args_for(tmp_path, "--mode", "paper", "--m", "40"))
+    p = start_problem(args_for(tmp_path, "--mode", "paper", "--grid.m", "40"))
     assert (p.grid.m, p.grid.K) == (40, 40)
-    p = start_problem(args_for(tmp_path, "--mode", "paper", "--m", "4000", "--n", "200", "--K", "300"))
+    p = start_problem(args_for(tmp_path, "--mode", "paper", "--grid.m", "4000", "--grid.n", "200", "--grid.K", "300"))
     assert (p.grid.m, p.grid.n, p.grid.K) == (4000, 200, 300)
 
 
 def test_dynamic_start_problem_and_gui_carry_the_rk4_steps(tmp_path):
     """The explorer's dynamic start problem uses its interactive RK4 steps, a flag wins, and the GUI's step
     sliders reach the solved Problem."""
-    from explorer.controls import INTERACTIVE
-    want = INTERACTIVE["dynamic"]["dynamic"]
+    want = mode_class("dynamic").interactive["dynamic"]
     p = start_problem(args_for(tmp_path, "--mode", "dynamic"))
     assert (p.dynamic.dt_max, p.dynamic.dt_max_high) == (want["dt_max"], want["dt_max_high"])
-    p = start_problem(args_for(tmp_path, "--mode", "dynamic", "--dt-max", "0.25", "--dt-max-high", "1.5"))
+    p = start_problem(args_for(tmp_path, "--mode", "dynamic", "--dynamic.dt_max", "0.25", "--dynamic.dt_max_high", "1.5"))
     assert (p.dynamic.dt_max, p.dynamic.dt_max_high) == (0.25, 1.5)
-    small = ["--mode", "dynamic", "--n", "12", "--gamma-bins", "16", "--controls", "3"]
+    small = ["--mode", "dynamic", "--dynamic.layers", "12", "--dynamic.gamma_bins", "16", "--dynamic.n_controls", "3"]
     a = ExplorerApp(start_problem(args_for(tmp_path, *small)), port=0, out=tmp_path).start()
     try:
         assert a.wait_idle(120)
         assert a.last_solution.problem.dynamic.dt_max == want["dt_max"]
-        a.controls.dt_max.value = 0.3
-        a.controls.dt_max_high.value = 2.5
+        field(a, "dynamic.dt_max").value = 0.3
+        field(a, "dynamic.dt_max_high").value = 2.5
         assert a.wait_idle(60)
         d = a.last_solution.problem.dynamic
         assert (d.dt_max, d.dt_max_high) == pytest.approx((0.3, 2.5))
         # The presets: the vehicle file's own network, then the interactive one again.
-        a.controls.resimulate.value = False
+        field(a, "options.resimulate").value = False
         assert a.wait_idle(60)
-        press(a.controls.preset_dyn_full)
+        press(preset(a, "dynamic", "file"))
         assert a.wait_idle(120)
         from solver import load_problem
-        from solver.problem import DEFAULT_VEHICLE
+        from solver.model.resources import DEFAULT_VEHICLE
         assert a.last_solution.problem.dynamic == load_problem(DEFAULT_VEHICLE).dynamic
         assert a.last_solution.problem.dynamic.layers == 100
-        press(a.controls.preset_dyn_fast)
+        press(preset(a, "dynamic", "interactive"))
         assert a.wait_idle(60)
         d = a.last_solution.problem.dynamic
         assert {k: getattr(d, k) for k in want} == pytest.approx(want)

@@ -21,7 +21,7 @@ from rerun.chunk import RrdReader
 
 from explorer import recording as R
 from solver import default_problem, solve
-from solver.layout import S_BETA, S_R
+from solver.network.layout import S_BETA, S_R
 
 SMALL = dict(grid={"m": 200, "n": 30, "K": 30}, options={"mode": "paper"})
 STATIC_ENTITIES = {"/world", "/world/earth", "/world/grid/nodes", "/world/target_orbit", "/world/launch_site",
@@ -297,7 +297,7 @@ def test_decimation_caps_points_per_layer(streamed, tmp_path):
 def test_cli_solve_writes_rrd(tmp_path, capsys):
     from explorer.cli import main
     path = tmp_path / "cli.rrd"
-    rc = main(["solve", "--mode", "paper", "--m", "120", "--n", "12", "--K", "20", "--quiet", "--no-resim",
+    rc = main(["solve", "--mode", "paper", "--grid.m", "120", "--grid.n", "12", "--grid.K", "20", "--quiet", "--no-resim",
                "--out", str(tmp_path / "out"), "--rrd", str(path), "--rrd-max-points", "40"])
     assert rc in (0, 1)
     assert f"wrote RRD  {path}" in capsys.readouterr().out
@@ -354,7 +354,7 @@ def test_connect_refuses_non_loopback_and_dead_ports():
 
 def test_cli_connect_without_viewer_is_a_clean_error(tmp_path, capsys):
     from explorer.cli import main
-    rc = main(["solve", "--mode", "paper", "--m", "50", "--n", "5", "--K", "10", "--quiet", "--no-resim",
+    rc = main(["solve", "--mode", "paper", "--grid.m", "50", "--grid.n", "5", "--grid.K", "10", "--quiet", "--no-resim",
                "--out", str(tmp_path), "--connect", f"rerun+http://127.0.0.1:{_free_port()}/proxy"])
     assert rc == 3 and "no Rerun viewer" in capsys.readouterr().err
 

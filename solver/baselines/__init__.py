@@ -1,7 +1,10 @@
-"""Independent baselines on the same model: a GA over the eq 9 alpha program and a direct-collocation optimum."""
-from .common import TOL_GAMMA_RAD, TOL_V_REL, terminal_summary
+"""Independent baselines on the same model: a GA over the eq 9 alpha program and a direct-collocation optimum.
 
-__all__ = ["TOL_GAMMA_RAD", "TOL_V_REL", "terminal_summary", "run_ga", "solve_collocation"]
+They depend on solver.model only, not on the network method.
+"""
+from .common import terminal_summary, within_target
+
+__all__ = ["terminal_summary", "within_target", "run_ga", "solve_collocation"]
 
 
 def __getattr__(name):   # lazy: pymoo and casadi load only when used

@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..params import pack
-from ..physics import atmosphere_v
-from ..problem import Problem
-from ..simulate import PiecewiseAlpha, ProgramAlpha, fly
+from ..model.params import pack
+from ..model.physics import atmosphere_v
+from ..model.problem import Problem
+from ..model.simulate import PiecewiseAlpha, ProgramAlpha, fly
 from .common import initial_state, resimulate_baseline, terminal_summary, trajectory_from_states
 
 DEGREE = 3                   # collocation points per interval (Radau)
@@ -133,7 +133,7 @@ def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
 
 def _model_check(problem, tab, f_lrho, f_lp, f_a, f_cl, f_cd) -> dict:
     """Largest relative error of the smooth interpolants against the exact model, on 0-300 km and the flight box."""
-    from ..physics import aero_v
+    from ..model.physics import aero_v
     h = np.linspace(0.0, 300e3, 3001) + 37.0
     rho, p, a, _ = atmosphere_v(h, tab)
     e_rho = np.max(np.abs(np.exp(np.array(f_lrho(h)).ravel()) / rho - 1))

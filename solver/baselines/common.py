@@ -5,16 +5,11 @@ import math
 
 import numpy as np
 
-from ..constants import DEG
-from ..params import P_T1, P_T2, pack
-from ..problem import Problem
-from ..simulate import divergence, flight_arrays, fly
-from ..solve import build_trajectory, stage2_propellant_left
-
-#: Terminal tolerances that define the "propellant margin" (the issue's definition).
-TOL_V_REL = 0.005            # |V - V_f| <= 0.5 % of V_f
-TOL_GAMMA_RAD = 0.5 * DEG    # |gamma - gamma_f| <= 0.5 deg
-TOL_H_M = 1000.0             # m; the target altitude counts as reached within 1 km (matters for re-flights)
+from ..model.constants import TARGET_ALTITUDE_TOLERANCE_M
+from ..model.params import P_T1, P_T2, pack
+from ..model.problem import Problem
+from ..model.simulate import divergence, flight_arrays, fly
+from ..model.trajectory import build_trajectory, stage2_propellant_left
 
 
 def initial_state(problem: Problem) -> np.ndarray:
@@ -24,10 +19,12 @@ def initial_state(problem: Problem) -> np.ndarray:
 
 
 def within_target(problem: Problem, h: float, V: float, gamma: float) -> bool:
-    """Whether a final state (h m, V m/s, gamma rad) is on the target within TOL_H_M, TOL_V_REL, TOL_GAMMA_RAD."""
+    """Whether a final state (h m, V m/s, gamma rad) is on the target: within TARGET_ALTITUDE_TOLERANCE_M of
+    its altitude and within the problem's speed and flight-path tolerances (Problem.tolerances)."""
     mi = problem.mission
-    return bool(abs(h - problem.target_altitude) <= TOL_H_M and abs(V - mi.v_f) <= TOL_V_REL * mi.v_f
-                and abs(gamma - mi.gamma_f) <= TOL_GAMMA_RAD)
+    tol_v, tol_g = problem.tolerances
+    return bool(abs(h - problem.target_altitude) <= TARGET_ALTITUDE_TOLERANCE_M and abs(V - mi.v_f) <= tol_v * mi.v_f
+                and abs(gamma - mi.gamma_f) <= tol_g)
 
 
 def trajectory_from_states(problem: Problem, t, y, alpha) -> dict:

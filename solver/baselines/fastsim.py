@@ -12,10 +12,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..constants import NUMBA_OPTS
-from ..params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_DROP1, P_R0, P_T1, P_T2
-from ..physics import alpha_program, atmosphere, eom, stage_at
-from ..simulate import IMPACT_ALTITUDE_M
+from ..model.constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
+from ..model.params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_DROP1, P_R0, P_T1, P_T2
+from ..model.physics import alpha_program, atmosphere, eom, stage_at
 
 def core_tables(tab) -> tuple:
     """The eight table arrays that solver.physics.eom takes, in its order."""
@@ -122,7 +121,7 @@ def rk4_program(P, y0, t_start, dt_max, h_stop, atm_h, atm_t, atm_logp, atm_logr
             elif hn < IMPACT_ALTITUDE_M:
                 status = ST_IMPACT
                 done = True
-            elif yn[0] <= 1.0:
+            elif yn[0] <= STALL_SPEED_M_S:
                 status = ST_STALLED
                 done = True
             t = tn

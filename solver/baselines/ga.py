@@ -7,8 +7,8 @@ time plus penalties (docs/BASELINES.md):
     J = t_f + W * [ max(0, |V - V_f| / (TOL_V V_f) - 1) + max(0, |gamma - gamma_f| / TOL_GAMMA - 1)
                     + max(0, h_f - h_end) / TOL_H + max(0, max|q alpha| / (q alpha)_max - 1) / TOL_QA ]
 
-with W = 100 s per tolerance unit, TOL_V = 0.5 %, TOL_GAMMA = 0.5 deg (the propellant-margin tolerances),
-TOL_H = 1 km and TOL_QA = 1 % of the limit. t_f is the time at h_f, or t2 when the target is not reached.
+with W = 100 s per tolerance unit, TOL_V and TOL_GAMMA the problem's tolerances (Problem.tolerances: 0.5 %
+and 0.5 deg by default, the propellant margin's), TOL_H = 1 km and TOL_QA = 1 % of the limit. t_f is the time at h_f, or t2 when the target is not reached.
 Every evaluation is recorded, so the report can also show the best individual that respects q*alpha and the
 best one within the terminal tolerances. The best individual is re-flown at rtol 1e-10 with solver.simulate.
 """
@@ -20,11 +20,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..constants import DEG
-from ..params import P_T2, pack
-from ..problem import Problem
-from ..simulate import ProgramAlpha
-from .common import (TOL_GAMMA_RAD, TOL_V_REL, initial_state, resimulate_baseline, terminal_summary,
+from ..model.constants import DEG, TARGET_ALTITUDE_TOLERANCE_M
+from ..model.params import P_T2, pack
+from ..model.problem import Problem
+from ..model.simulate import ProgramAlpha
+from .common import (initial_state, resimulate_baseline, terminal_summary,
                      trajectory_from_states)
 from .fastsim import (NR, core_tables, R_GAMMA, R_M, R_MAXQ, R_MAXQA, R_R, R_STATUS, R_T, R_V, ST_TARGET, STATUS_NAMES,
                       rk4_batch, rk4_program)
@@ -38,7 +38,7 @@ LOWER = np.array([0.0, 0.0, 2.0, -20.0 * DEG])
 UPPER = np.array([30.0, 20.0 * DEG, 100.0, 20.0 * DEG])
 
 PENALTY_WEIGHT_S = 100.0     # s per tolerance unit
-TOL_H_M = 1000.0             # m, altitude shortfall unit
+TOL_H_M = TARGET_ALTITUDE_TOLERANCE_M   # m, altitude shortfall unit
 TOL_QA_REL = 0.01            # fraction of the q*alpha limit
 DT_GA_S = 0.2                # s, RK4 step of the GA's flights (aligned to t1 and t2)
 
@@ -83,6 +83,7 @@ def bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 def fitness(problem: Problem, res: np.ndarray) -> np.ndarray:
     """J (s) from rk4_batch result rows (the formula in the module docstring)."""
     mi = problem.mission
+    TOL_V_REL, TOL_GAMMA_RAD = problem.tolerances
     t_f = res[:, R_T] - mi.t0
     h_end = res[:, R_R] - mi.R0
     reached = res[:, R_STATUS] == ST_TARGET
@@ -121,7 +122,7 @@ class _Evaluator:
 
 def fast_flight(problem: Problem, x, dt: float = DT_GA_S):
     """The RK4 flight of design x: (result row, t, y, alpha)."""
-    from ..physics import alpha_program_v
+    from ..model.physics import alpha_program_v
     prob = problem.replace(alpha_program=program_dict(x))
     P, tab = pack(prob)
     y0 = initial_state(prob)
@@ -186,6 +187,7 @@ def run_ga(problem: Problem, pop_size: int = 50, n_gen: int = 100, seed: int = 1
     notable = {}
     R, F, X = arch["R"], arch["F"], arch["X"]
     mi = problem.mission
+    TOL_V_REL, TOL_GAMMA_RAD = problem.tolerances
     if F.size:
         reached = R[:, R_STATUS] == ST_TARGET
         okV = np.abs(R[:, R_V] - mi.v_f) <= TOL_V_REL * mi.v_f

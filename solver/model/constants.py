@@ -13,6 +13,14 @@ P_SEA_LEVEL_PA = 101325.0       # Pa
 T_SEA_LEVEL_K = 288.15          # K
 R_EARTH_GEOPOT_M = 6356766.0    # m, radius used for geopotential altitude in US 1976
 
-# One Numba policy for every kernel (ARCHITECTURE.md point 2).
+# One Numba policy for every kernel: cached, released GIL, no fastmath.
 NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 PAR_OPTS = dict(NUMBA_OPTS, parallel=True)   # the per-layer prange kernels
+
+# Limits shared by the network, the re-simulation and the baselines (one definition each).
+DEFAULT_SPEED_TOLERANCE = 0.005          # -, |V - V_f| / V_f at the target: the propellant margin's definition
+DEFAULT_GAMMA_TOLERANCE_RAD = 0.5 * DEG  # rad, |gamma - gamma_f| at the target
+TARGET_ALTITUDE_TOLERANCE_M = 1000.0     # m, a re-flight counts as at the target altitude within this
+STALL_SPEED_M_S = 1.0                    # m/s, below this a flight has stalled (every integrator stops)
+IMPACT_ALTITUDE_M = -1.0                 # m, below this the vehicle has hit the ground
+MAX_ARC_STEPS = 4000                     # RK4 steps one network arc may take before it is dropped

@@ -3,29 +3,30 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grid import layer_radii, range_angles
+from ...model.physics import atmosphere
+from ...model.problem import Problem
+from ..grid import range_angles
+from ..layout import NC, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_R, S_T, S_V
+from ..sweep import Layer
+from .base import ArcModel
 from .kernels_paper import COST_KINDS, paper_layer
-from .layout import NC, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_R, S_T, S_V
-from .params import pack
-from .physics import atmosphere
-from .problem import Problem
-from .sweep import Layer
 
 
-class PaperModel:
-    """Arc model for mode `paper` (MODEL.md): geometric chords, trim lift, eq 26 cost."""
+class PaperModel(ArcModel):
+    """Arc model for mode `paper` (docs/MODEL.md): geometric chords, trim lift, eq 26 cost."""
 
     name = "paper"
+    title = "paper: the paper's geometric arcs on an m x n grid, as published"
+    settings = "grid"
+    layers_field = "n"
     saturated_controls = False   # re-simulation holds alpha exactly as the network used it
+    interactive = {"grid": dict(m=600, n=60, K=60)}
 
     def __init__(self, problem: Problem):
-        self.problem = problem
-        self.P, self.tab = pack(problem)
-        self.radii = layer_radii(problem)
+        super().__init__(problem)
         self.beta = range_angles(problem)
         self.cosb = np.cos(self.beta)
         self.sinb = np.sin(self.beta)
-        self.n_layers = problem.grid.n
         self.width = problem.grid.m
         self.cost_kind = COST_KINDS[problem.options.paper_cost]
 
@@ -65,8 +66,25 @@ class PaperModel:
         """The trajectory at the path's nodes. alpha[k] is the program alpha on the arc leaving node k."""
         return _waypoints_from_states(states)
 
-    def positions(self, layer: Layer) -> np.ndarray:
-        return layer.state[:, [S_R, S_BETA]]
+    @classmethod
+    def grid_nodes(cls, problem: Problem) -> np.ndarray:
+        return range_angles(problem)
+
+    @classmethod
+    def range_extent(cls, problem: Problem) -> float:
+        return problem.grid.beta_max
+
+    @classmethod
+    def estimate_arcs(cls, problem: Problem) -> int:
+        """Node i of a layer is fed by min(i + 1, K) nodes of the layer below."""
+        g = problem.grid
+        K = min(g.K, g.m)
+        return (g.n - 1) * (K * g.m - K * (K - 1) // 2)
+
+    @classmethod
+    def describe(cls, problem: Problem) -> str:
+        g = problem.grid
+        return f"paper mode, m {g.m} x n {g.n}, K {g.K}"
 
 
 def _waypoints_from_states(states: np.ndarray) -> dict:

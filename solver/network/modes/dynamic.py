@@ -1,6 +1,6 @@
 """The `dynamic` arc model: every arc is integrated flight, labels are binned by (gamma, V) per layer.
 
-The weights keep a meaning that survives an altitude-layered network (MODEL.md, docs/MODES.md):
+The weights keep a meaning that survives an altitude-layered network (docs/MODEL.md, docs/MODES.md):
 - a label is the parent's label plus eq 26's terms at the landing with fixed normalisers and the absolute
   arrival time, W_V |V_f - V| / V_f + W_gamma |gamma_f - gamma| / 90 deg + W_t t / t2; each bin keeps its
   smallest label;
@@ -13,15 +13,17 @@ import math
 
 import numpy as np
 
-from .grid import layer_radii
+from ...model.constants import MAX_ARC_STEPS
+from ...model.params import P_M_BURNOUT2, P_T1, P_T2
+from ...model.physics import fast_atmosphere
+from ...model.problem import Problem
+from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_STALL,
+                      S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
+from ..sweep import Layer
+from .base import ArcModel
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, CTRL_CONTINUOUS,
-                              MAX_STEPS, dynamic_arcs, fly_arc)
-from .layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_STALL,
-                     S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
-from .params import P_M_BURNOUT2, P_T1, P_T2, fast_atmosphere, pack
-from .problem import Problem
-from .sweep import Layer
-
+                              FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, N_REC, REC_ALPHA, REC_BETA, REC_GAMMA,
+                              REC_M, REC_Q, REC_R, REC_T, REC_V, dynamic_arcs, fly_arc)
 SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
@@ -34,7 +36,7 @@ def control_set(problem: Problem) -> np.ndarray:
     span * sign(u) u^2 for u evenly in [-1, 1]."""
     d = problem.dynamic
     u = np.linspace(-1.0, 1.0, d.n_controls) if d.n_controls > 1 else np.zeros(1)
-    return d.control_span * np.sign(u) * u * u
+    return problem.control_span * np.sign(u) * u * u
 
 
 def gamma_bins(gamma: np.ndarray, nb: int) -> np.ndarray:
@@ -51,18 +53,24 @@ def control_order(controls: np.ndarray) -> np.ndarray:
     return np.concatenate([pos, [-1], neg]).astype(np.int64)
 
 
-class DynamicModel:
+class DynamicModel(ArcModel):
     """Arc model for mode `dynamic`."""
 
     name = "dynamic"
+    title = "dynamic: every arc is integrated flight (flyable, ours)"
+    settings = "dynamic"
+    layers_field = "layers"
     saturated_controls = True   # the commanded alpha is clipped at the q*alpha boundary in flight
+    interactive = {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0)}
+
+    @classmethod
+    def describe(cls, problem: Problem) -> str:
+        d = problem.dynamic
+        return f"dynamic mode, {d.layers} layers, {d.gamma_bins} gamma bins, {d.n_controls} controls"
 
     def __init__(self, problem: Problem):
-        self.problem = problem
-        self.P, self.tab = pack(problem)
+        super().__init__(problem)
         d = problem.dynamic
-        self.radii = layer_radii(problem, d.layers, d.altitude_spacing)
-        self.n_layers = d.layers
         self.controls = control_set(problem)
         self.order = control_order(self.controls)
         self.on_program = problem.dynamic.control_set == "program_offset"
@@ -175,10 +183,12 @@ class DynamicModel:
             return None
         j0 = n - 1 - N
         x0 = states[j0 + 1:, S_ALPHA].copy()
-        tol_v = opt.speed_tolerance or 0.005
-        tol_g = opt.gamma_tolerance or 0.5 * math.pi / 180
+        tol_v, tol_g = self.problem.tolerances
         span = self.problem.constraints.alpha_max   # the refined alpha may take any allowed value
-        rec = np.zeros((0, 8))
+        # A control of the set may lie outside +-alpha_max (a program offset, or a span set wider): the fit
+        # starts from the nearest allowed value.
+        x0 = np.clip(x0, -span, span)
+        rec = np.zeros((0, N_REC))
 
         def fly(x):
             rows = []
@@ -186,11 +196,11 @@ class DynamicModel:
             for i, a in enumerate(x):
                 res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], a, self.radii[j0 + 1 + i],
                               self.P, *self.arc_tables, rec)
-                if res[0] != ARC_LANDED:
+                if res[FA_STATUS] != ARC_LANDED:
                     return None
                 s = np.zeros_like(states[0])
-                s[:6] = res[1:7]
-                s[S_ALPHA], s[S_ALPHA_TRIM], s[S_QALPHA] = a, res[8], res[7]
+                s[:6] = res[FA_STATE]
+                s[S_ALPHA], s[S_ALPHA_TRIM], s[S_QALPHA] = a, res[FA_ALPHA0], res[FA_QA_MAX]
                 s[S_CTRL] = CTRL_CONTINUOUS
                 rows.append(s)
             return np.array(rows)
@@ -224,28 +234,27 @@ class DynamicModel:
 
     def waypoints(self, states: np.ndarray) -> dict:
         """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself."""
-        rows = [np.array([[states[0, S_T], states[0, S_V], states[0, S_GAMMA], states[0, S_M], states[0, S_R],
-                           states[0, S_BETA], math.nan, 0.0]])]
+        first = np.zeros((1, N_REC))
+        first[0, REC_T:REC_BETA + 1] = states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA]]
+        first[0, REC_ALPHA] = math.nan
+        rows = [first]
         cmd = []
-        rec = np.zeros((MAX_STEPS, 8))
+        rec = np.zeros((MAX_ARC_STEPS, N_REC))
         for k in range(1, states.shape[0]):
             s, e = states[k - 1], states[k]
             ac = e[S_ALPHA]   # the commanded alpha of the arc (a control of the set, or a refined one)
             res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], ac, self.radii[k], self.P,
                           *self.arc_tables, rec)
-            n = int(res[9])
-            if res[0] != ARC_LANDED or n == 0 or not np.allclose(rec[n - 1, :6], e[:6], rtol=0, atol=1e-6):
+            n = int(res[FA_STEPS])
+            if res[FA_STATUS] != ARC_LANDED or n == 0 or not np.allclose(rec[n - 1, REC_T:REC_BETA + 1], e[:6], rtol=0,
+                                                                           atol=1e-6):
                 raise RuntimeError(f"replay of arc {k} did not land where the sweep did")
             rows.append(rec[:n].copy())
             cmd.append(np.full(n, ac))
         R = np.concatenate(rows)
         ac_all = np.concatenate([np.concatenate(cmd) if cmd else np.zeros(0), [cmd[-1][-1] if cmd else 0.0]])
         # rec rows hold the alpha used during the step that ends there; re-key to the step that starts there.
-        alpha_used = np.empty(R.shape[0])
-        alpha_used[:-1] = R[1:, 6]
-        alpha_used[-1] = R[-1, 6]
-        q = np.empty(R.shape[0])
-        q[:-1] = R[1:, 7]
-        q[-1] = R[-1, 7]
-        return dict(t=R[:, 0], V=R[:, 1], gamma=R[:, 2], m=R[:, 3], r=R[:, 4], beta=R[:, 5], alpha=alpha_used,
-                    alpha_cmd=ac_all, alpha_trim=alpha_used, q_alpha=alpha_used * q)
+        alpha_used = np.append(R[1:, REC_ALPHA], R[-1, REC_ALPHA])
+        q = np.append(R[1:, REC_Q], R[-1, REC_Q])
+        return dict(t=R[:, REC_T], V=R[:, REC_V], gamma=R[:, REC_GAMMA], m=R[:, REC_M], r=R[:, REC_R],
+                    beta=R[:, REC_BETA], alpha=alpha_used, alpha_cmd=ac_all, alpha_trim=alpha_used, q_alpha=alpha_used * q)

@@ -1,7 +1,8 @@
-"""The problem definition: frozen dataclasses in SI units, validated on construction, loaded from TOML.
+"""The problem definition: frozen dataclasses in SI units (radians), validated on construction by the schema.
 
-Angles are radians everywhere in code. TOML files give angles in degrees (keys end in `_deg` or are
-documented as degrees) and are converted on load.
+Every configurable field is defined once, in `schema.SPECS`. The vehicle file, the command line and the GUI
+give values in the schema's units (degrees for angles) as dotted keys; `build_problem` turns them into a
+Problem, and `flat_values` turns a Problem back into them.
 """
 from __future__ import annotations
 
@@ -10,72 +11,30 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
-from .constants import DEG, G0_M_S2, OMEGA_EARTH_RAD_S, R0_EARTH_M
+from . import schema
+from .constants import (DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, DEG, G0_M_S2, OMEGA_EARTH_RAD_S,
+                        R0_EARTH_M)
+from .resources import DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
+from .schema import STAGE, ProblemError, UnknownKey, validate
 
-ASSETS = Path(__file__).resolve().parent.parent / "assets"
-DEFAULT_VEHICLE = ASSETS / "vehicles" / "default.toml"
-MODES = ("paper", "dynamic")
-SPACINGS = ("quadratic", "linear")
-CONTROL_SETS = ("absolute", "program_offset")
-
-
-class ProblemError(ValueError):
-    """A bad input: names the field, the allowed range and the value it got."""
-
-    def __init__(self, field_name: str, allowed: str, got: Any):
-        self.field = field_name
-        self.allowed = allowed
-        self.got = got
-        super().__init__(f"{field_name}: must be {allowed}, got {got!r}")
-
-
-def _num(name: str, v: Any, lo: float | None = None, hi: float | None = None, *,
-         lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> float:
-    """Check that v is a finite number (or integer) within [lo, hi]; return it."""
-    kind = "an integer" if integer else "a finite number"
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
-    rng = f"{kind} in {'(' if lo_open else '['}{lo_s}, {hi_s}{')' if hi_open else ']'}"
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ProblemError(name, rng, v)
-    if not math.isfinite(float(v)):
-        raise ProblemError(name, rng, v)
-    if integer and (float(v) != int(v)):
-        raise ProblemError(name, rng, v)
-    x = float(v)
-    if lo is not None and (x < lo or (lo_open and x == lo)):
-        raise ProblemError(name, rng, v)
-    if hi is not None and (x > hi or (hi_open and x == hi)):
-        raise ProblemError(name, rng, v)
-    return x
-
-
-def _choice(name: str, v: Any, options: tuple[str, ...]) -> None:
-    if v not in options:
-        raise ProblemError(name, "one of " + ", ".join(repr(o) for o in options), v)
+__all__ = ["AeroTables", "AlphaProgram", "AtmosphereTable", "Constraints", "DataFiles", "DynamicSettings", "Grid",
+           "Mission", "Options", "Problem", "ProblemError", "Stage", "Vehicle", "Weights", "build_problem",
+           "default_problem", "flat_values", "load_problem"]
 
 
 @dataclass(frozen=True)
 class Stage:
-    """One solid stage with constant mass flow."""
+    """One solid stage with constant mass flow. Checked by the Vehicle that holds it (it knows the number)."""
     name: str
     propellant_mass: float      #: kg
     inert_mass: float           #: kg, dropped at burnout (stage 1)
     vacuum_thrust: float        #: N
     vacuum_isp: float           #: s
     nozzle_exit_area: float     #: m^2; T = T_vac - A_e P(h)
-
-    def __post_init__(self):
-        p = f"stage[{self.name}]"
-        _num(f"{p}.propellant_mass", self.propellant_mass, 0, None, lo_open=True)
-        _num(f"{p}.inert_mass", self.inert_mass, 0, None)
-        _num(f"{p}.vacuum_thrust", self.vacuum_thrust, 0, None, lo_open=True)
-        _num(f"{p}.vacuum_isp", self.vacuum_isp, 0, None, lo_open=True)
-        _num(f"{p}.nozzle_exit_area", self.nozzle_exit_area, 0, None)
 
     @property
     def mass_flow(self) -> float:
@@ -97,10 +56,11 @@ class Vehicle:
     stages: tuple[Stage, ...]
 
     def __post_init__(self):
-        _num("vehicle.reference_diameter", self.reference_diameter, 0, None, lo_open=True)
-        _num("vehicle.upper_mass", self.upper_mass, 0, None)
-        if len(self.stages) != 2:
-            raise ProblemError("stage", "exactly 2 [[stage]] tables", len(self.stages))
+        validate(self, "vehicle")
+        if len(self.stages) != schema.N_STAGES:
+            raise ProblemError(STAGE, f"exactly {schema.N_STAGES} [[stage]] tables", len(self.stages))
+        for i, st in enumerate(self.stages):
+            validate(st, STAGE, i + 1)
 
     @property
     def reference_area(self) -> float:
@@ -167,7 +127,7 @@ class AtmosphereTable:
 
 @dataclass(frozen=True)
 class Mission:
-    """Initial and final conditions."""
+    """Initial and final conditions, and the Earth's constants ([initial], [final], [constants])."""
     t0: float = 0.0                     #: s
     h0: float = 0.0                     #: m
     beta0: float = 0.0                  #: rad, range angle
@@ -183,20 +143,9 @@ class Mission:
     omega_e: float = OMEGA_EARTH_RAD_S  #: rad/s
 
     def __post_init__(self):
-        _num("initial.time", self.t0, 0, None)
-        _num("initial.altitude", self.h0, 0, 100e3)
-        _num("initial.range_angle", self.beta0, 0, math.pi)
-        _num("initial.flight_path_angle", self.gamma0, 0, math.pi / 2)
-        _num("initial.launch_latitude", self.latitude, -math.pi / 2, math.pi / 2)
-        _num("initial.launch_longitude", self.longitude, -2 * math.pi, 2 * math.pi)
-        _num("initial.launch_azimuth", self.azimuth, -2 * math.pi, 2 * math.pi)
-        if self.v0 is not None:
-            _num("initial.speed", self.v0, 0, 20000, lo_open=True)
-        _num("final.altitude", self.h_f, self.h0, 2000e3, lo_open=True)
-        _num("final.flight_path_angle", self.gamma_f, -math.pi / 2, math.pi / 2)
-        _num("constants.R0", self.R0, 1e3, None)
-        _num("constants.g0", self.g0, 0, None, lo_open=True)
-        _num("constants.omega_E", self.omega_e, 0, 1e-2)
+        validate(self, "mission")
+        if self.h_f <= self.h0:
+            raise ProblemError("final.altitude", f"above the launch altitude initial.altitude = {self.h0:g} m", self.h_f)
         if self.initial_speed <= 0:
             raise ProblemError("initial.speed", "> 0 (set it, or use a latitude below 90 deg)", self.initial_speed)
 
@@ -222,8 +171,7 @@ class Constraints:
     alpha_max: float = 20.0 * DEG       #: rad, |alpha| limit
 
     def __post_init__(self):
-        _num("constraints.q_alpha_max", self.q_alpha_max, 0, 1e6, lo_open=True)
-        _num("constraints.alpha_max", self.alpha_max, 0, math.pi / 2, lo_open=True)
+        validate(self, "constraints")
 
 
 @dataclass(frozen=True)
@@ -235,10 +183,7 @@ class AlphaProgram:
     stage2_amplitude: float = -5.0 * DEG  #: rad, A2 (signed)
 
     def __post_init__(self):
-        _num("alpha_program.vertical_time", self.vertical_time, 0, 1000)
-        _num("alpha_program.alpha_max", self.alpha_max, -math.pi / 2, math.pi / 2)
-        _num("alpha_program.time_constant", self.time_constant, 0, 1e4, lo_open=True)
-        _num("alpha_program.stage2_alpha_max", self.stage2_amplitude, -math.pi / 2, math.pi / 2)
+        validate(self, "alpha_program")
 
 
 @dataclass(frozen=True)
@@ -249,8 +194,7 @@ class Weights:
     W_gamma: float = 0.25
 
     def __post_init__(self):
-        for n_ in ("W_t", "W_V", "W_gamma"):
-            _num(f"weights.{n_}", getattr(self, n_), 0, 1)
+        validate(self, "weights")
         s = self.W_t + self.W_V + self.W_gamma
         if abs(s - 1.0) > 1e-6:
             raise ProblemError("weights", "W_t + W_V + W_gamma = 1 (within 1e-6)", round(s, 9))
@@ -258,18 +202,18 @@ class Weights:
     @staticmethod
     def normalised(w_t: float, w_v: float, w_gamma: float) -> "Weights":
         """Scale non-negative weights to sum to 1."""
-        for n_, v in (("weights.W_t", w_t), ("weights.W_V", w_v), ("weights.W_gamma", w_gamma)):
-            _num(n_, v, 0, None)
-        s = w_t + w_v + w_gamma
-        if s <= 0:
+        for s, v in zip(schema.section_specs("weights"), (w_t, w_v, w_gamma)):
+            dataclasses.replace(s, hi=None).check(v)
+        total = w_t + w_v + w_gamma
+        if total <= 0:
             raise ProblemError("weights", "at least one weight > 0", (w_t, w_v, w_gamma))
-        return Weights(w_t / s, w_v / s, 1.0 - w_t / s - w_v / s)
+        return Weights(w_t / total, w_v / total, 1.0 - w_t / total - w_v / total)
 
 
 @dataclass(frozen=True)
 class Grid:
-    """The layered network: n altitude layers, m range nodes a layer (paper mode), K arcs a node."""
-    m: int = 4000                       #: range nodes per layer (paper mode)
+    """The paper mode's layered network: n altitude layers, m range nodes a layer, K arcs a node."""
+    m: int = 4000                       #: range nodes per layer
     n: int = 200                        #: altitude layers, layer 1 = launch, layer n = target
     K: int = 300                        #: field of view: node (i, j) is fed by nodes i-K+1..i of layer j-1
     beta_spacing: str = "quadratic"     #: eq 29, or "linear"
@@ -278,14 +222,9 @@ class Grid:
     target_altitude: float | None = None  #: m, top layer; None: the mission's final altitude
 
     def __post_init__(self):
-        _num("grid.m", self.m, 2, 100000, integer=True)
-        _num("grid.n", self.n, 2, 10000, integer=True)
-        _num("grid.K", self.K, 1, self.m, integer=True)
-        _choice("grid.beta_spacing", self.beta_spacing, SPACINGS)
-        _choice("grid.altitude_spacing", self.altitude_spacing, SPACINGS)
-        _num("grid.beta_max", self.beta_max, 0, math.pi, lo_open=True)
-        if self.target_altitude is not None:
-            _num("grid.target_altitude", self.target_altitude, 0, 2000e3, lo_open=True)
+        validate(self, "grid")
+        if self.K > self.m:
+            raise ProblemError("grid.K", f"an integer in [1, {self.m}] (K <= grid.m)", self.K)
 
 
 @dataclass(frozen=True)
@@ -295,7 +234,7 @@ class DynamicSettings:
     altitude_spacing: str = "quadratic"  #: thin layers low down, where the ascent is sensitive; or "linear"
     n_controls: int = 21                #: angles of attack per label
     control_set: str = "absolute"       #: "absolute" (alpha in +-span) or "program_offset" (eq 9 + offsets)
-    control_span: float = 20.0 * DEG    #: rad, the controls span [-span, +span], denser near 0
+    control_span: float | None = None   #: rad, the controls span [-span, +span], denser near 0; None: alpha_max
     gamma_bins: int = 256               #: flight-path-angle bins, fine near 0 and 90 deg
     speed_bin: float = 45.0             #: m/s, speed bin width
     dt_max: float = 0.5                 #: s, largest RK4 step in the atmosphere
@@ -305,40 +244,31 @@ class DynamicSettings:
     refine_arcs: int = 10               #: if no top label meets the tolerances, refine the last arcs' alpha (0: off)
 
     def __post_init__(self):
-        _num("dynamic.layers", self.layers, 2, 10000, integer=True)
-        _choice("dynamic.altitude_spacing", self.altitude_spacing, SPACINGS)
-        _num("dynamic.n_controls", self.n_controls, 1, 1001, integer=True)
-        _choice("dynamic.control_set", self.control_set, CONTROL_SETS)
-        _num("dynamic.control_span", self.control_span, 0, math.pi / 2)
-        _num("dynamic.gamma_bins", self.gamma_bins, 1, 10_000_000, integer=True)
-        _num("dynamic.speed_bin", self.speed_bin, 1e-6, 1e4)
-        _num("dynamic.dt_max", self.dt_max, 1e-3, 100)
-        _num("dynamic.dt_max_high", self.dt_max_high, 1e-3, 100)
-        _num("dynamic.high_altitude", self.high_altitude, 0, 1e7)
-        _num("dynamic.max_labels", self.max_labels, 1, 10_000_000, integer=True)
-        _num("dynamic.refine_arcs", self.refine_arcs, 0, 10000, integer=True)
+        validate(self, "dynamic")
 
 
 @dataclass(frozen=True)
 class Options:
-    mode: str = "dynamic"               #: "dynamic" (flyable, ours) or "paper" (the method as published)
+    mode: str = "dynamic"               #: a registered arc model: "dynamic" (flyable, ours) or "paper"
     enforce_trim: bool = False          #: paper mode: also require |alpha_trim| <= alpha_max
-    speed_tolerance: float | None = 0.005  #: fraction of V_f; None: no terminal filter on V
-    gamma_tolerance: float | None = 0.5 * DEG  #: rad; None: no terminal filter on gamma
+    speed_tolerance: float | None = DEFAULT_SPEED_TOLERANCE  #: fraction of V_f; None: no terminal filter on V
+    gamma_tolerance: float | None = DEFAULT_GAMMA_TOLERANCE_RAD  #: rad; None: no terminal filter on gamma
     resimulate: bool = True             #: re-simulate the result with solve_ivp
     paper_cost: str = "absolute"        #: eq 26 as |V_f - V|, |gamma_f - gamma|; "signed" as printed; "chord": test cost
 
     def __post_init__(self):
-        _choice("options.mode", self.mode, MODES)
-        _choice("options.paper_cost", self.paper_cost, ("absolute", "signed", "chord"))
-        if not isinstance(self.enforce_trim, bool):
-            raise ProblemError("options.enforce_trim", "true or false", self.enforce_trim)
-        if not isinstance(self.resimulate, bool):
-            raise ProblemError("options.resimulate", "true or false", self.resimulate)
-        if self.speed_tolerance is not None:
-            _num("options.speed_tolerance", self.speed_tolerance, 0, 1, lo_open=True)
-        if self.gamma_tolerance is not None:
-            _num("options.gamma_tolerance", self.gamma_tolerance, 0, math.pi, lo_open=True)
+        validate(self, "options")
+
+
+@dataclass(frozen=True)
+class DataFiles:
+    """The data files the tables were read from; "" is the packaged file."""
+    aero_axial: str = ""
+    aero_normal_slope: str = ""
+    atmosphere: str = ""
+
+    def __post_init__(self):
+        validate(self, "data")
 
 
 @dataclass(frozen=True, eq=False)
@@ -353,12 +283,8 @@ class Problem:
     grid: Grid = field(default_factory=Grid)
     dynamic: DynamicSettings = field(default_factory=DynamicSettings)
     options: Options = field(default_factory=Options)
+    data: DataFiles = field(default_factory=DataFiles)
     source: str = ""                    #: the vehicle file it came from
-
-    @property
-    def n_layers(self) -> int:
-        """Layers of the active mode's network."""
-        return self.dynamic.layers if self.options.mode == "dynamic" else self.grid.n
 
     @property
     def target_altitude(self) -> float:
@@ -366,18 +292,32 @@ class Problem:
         g = self.grid.target_altitude
         return self.mission.h_f if g is None else g
 
+    @property
+    def control_span(self) -> float:
+        """rad, the dynamic mode's control span (constraints.alpha_max unless set)."""
+        s = self.dynamic.control_span
+        return self.constraints.alpha_max if s is None else s
+
+    @property
+    def tolerances(self) -> tuple[float, float]:
+        """(speed fraction of V_f, flight-path rad) the margin is measured within: the options', or the defaults
+        where a filter is off."""
+        o = self.options
+        return (o.speed_tolerance if o.speed_tolerance is not None else DEFAULT_SPEED_TOLERANCE,
+                o.gamma_tolerance if o.gamma_tolerance is not None else DEFAULT_GAMMA_TOLERANCE_RAD)
+
     def replace(self, **sections: Any) -> "Problem":
-        """A copy with whole sections replaced, or updated from dicts: replace(grid={"m": 100})."""
+        """A copy with whole sections replaced, or updated from dicts of SI values: replace(grid={"m": 100})."""
         kw = {}
         for name, value in sections.items():
-            if not hasattr(self, name):
-                raise ProblemError(name, "a Problem section", name)
+            if name not in _SECTIONS:
+                raise UnknownKey(name, list(_SECTIONS), "Problem section")
             cur = getattr(self, name)
             if isinstance(value, dict):
-                valid = {f.name for f in dataclasses.fields(cur)}
+                valid = [f.name for f in dataclasses.fields(cur)]
                 for k in value:
                     if k not in valid:
-                        raise ProblemError(f"{name}.{k}", "one of " + ", ".join(sorted(valid)), k)
+                        raise UnknownKey(f"{name}.{k}", [f"{name}.{v}" for v in valid])
                 value = dataclasses.replace(cur, **value)
             kw[name] = value
         return dataclasses.replace(self, **kw)
@@ -400,14 +340,91 @@ class Problem:
         veh = Vehicle(**{**d["vehicle"], "stages": st})
         aero = AeroTables(**{k: (np.asarray(v) if k != "source" else v) for k, v in d["aero"].items()})
         atm = AtmosphereTable(**{k: (np.asarray(v) if k != "source" else v) for k, v in d["atmosphere"].items()})
-        return Problem(vehicle=veh, aero=aero, atmosphere=atm, mission=Mission(**d["mission"]),
-                       constraints=Constraints(**d["constraints"]), alpha_program=AlphaProgram(**d["alpha_program"]),
-                       weights=Weights(**d["weights"]), grid=Grid(**d["grid"]), dynamic=DynamicSettings(**d["dynamic"]),
-                       options=Options(**d["options"]), source=d.get("source", ""))
+        kw = {name: cls(**d[name]) for name, cls in _SECTIONS.items() if name != "vehicle" and name in d}
+        return Problem(vehicle=veh, aero=aero, atmosphere=atm, source=d.get("source", ""), **kw)
+
+
+#: Problem sections built from the schema, and their dataclasses.
+_SECTIONS = dict(vehicle=Vehicle, mission=Mission, constraints=Constraints, alpha_program=AlphaProgram,
+                 weights=Weights, grid=Grid, dynamic=DynamicSettings, options=Options, data=DataFiles)
+#: Fields a vehicle file must give (the rest have defaults).
+REQUIRED = ("vehicle.reference_diameter", "vehicle.upper_mass") + tuple(
+    f"{STAGE}.{n}.{k}" for n in range(1, schema.N_STAGES + 1)
+    for k in ("propellant_mass", "inert_mass", "vacuum_thrust", "vacuum_isp", "nozzle_exit_area"))
 
 
 # ---------------------------------------------------------------------------------------------
-# Loading
+# Values (schema units, dotted keys) <-> Problem
+
+def flat_values(problem: Problem) -> dict[str, Any]:
+    """Every field of `problem` as {dotted key: value in the schema's unit} (None for an optional's None)."""
+    out = {}
+    for s in schema.all_specs():
+        n = schema.stage_number(s.key)
+        obj = problem.vehicle.stages[n - 1] if n is not None else getattr(problem, s.section)
+        out[s.key] = s.from_si(getattr(obj, s.attr))
+    return out
+
+
+def _data_path(value: str, base: Path | None) -> str:
+    """A data file's path as the Problem keeps it: absolute, or "" for the packaged file."""
+    if not value:
+        return ""
+    p = Path(value).expanduser()
+    if not p.is_absolute() and base is not None:
+        p = base / p
+    return str(p.resolve())
+
+
+def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, source: str | None = None,
+                  relative_to: Path | None = None) -> Problem:
+    """A Problem from {dotted key: value in the schema's unit}, over `base` (or over the defaults).
+
+    An unknown key is an error naming the closest known key; every value is checked against its spec.
+    The weights are scaled to sum 1. Data paths are resolved against `relative_to` (the vehicle file's
+    folder), and the tables are read again only when a path changed.
+    """
+    flat = flat_values(base) if base is not None else {}
+    for key, v in values.items():
+        s = schema.spec(key)            # raises UnknownKey
+        if s.kind == "path":
+            v = _data_path(s.check(v), relative_to)
+        flat[key] = v
+    if base is None:
+        for key in REQUIRED:
+            if key not in flat:
+                raise ProblemError(key, "present in the vehicle file", "missing")
+    kw: dict[str, dict] = {name: {} for name in _SECTIONS}
+    stages: dict[int, dict] = {n: {} for n in range(1, schema.N_STAGES + 1)}
+    for key, v in flat.items():
+        s = schema.spec(key)
+        x = s.to_si(v, choices=() if s.registry else None)
+        n = schema.stage_number(key)
+        if n is not None:
+            stages[n][s.attr] = x
+        else:
+            kw[s.section][s.attr] = x
+    for n, st in stages.items():
+        st.setdefault("name", f"stage-{n}")
+    kw["vehicle"].setdefault("name", Path(source).stem if source else "vehicle")
+    w = kw["weights"]
+    if w:
+        d = Weights()
+        kw["weights"] = dataclasses.asdict(Weights.normalised(w.get("W_t", d.W_t), w.get("W_V", d.W_V),
+                                                              w.get("W_gamma", d.W_gamma)))
+    vehicle = Vehicle(stages=tuple(Stage(**stages[n]) for n in sorted(stages)), **kw.pop("vehicle"))
+    data = DataFiles(**kw.pop("data"))
+    sections = {name: _SECTIONS[name](**v) for name, v in kw.items()}
+    if base is not None and data == base.data:
+        aero, atm = base.aero, base.atmosphere
+    else:
+        aero, atm = load_tables(data)
+    src = source if source is not None else (base.source if base is not None else "")
+    return Problem(vehicle=vehicle, aero=aero, atmosphere=atm, data=data, source=src, **sections)
+
+
+# ---------------------------------------------------------------------------------------------
+# Data tables
 
 AERO_ALPHA_SPAN = 30.0 * DEG     # rad, half-span of the built C_L/C_D table
 AERO_ALPHA_POINTS = 121          # 0.5 deg steps
@@ -415,9 +432,9 @@ AERO_ALPHA_POINTS = 121          # 0.5 deg steps
 
 def _read_csv(path: Path, ncols: int) -> np.ndarray:
     try:
-        rows = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+        rows = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         data = np.array([[float(x) for x in ln.split(",")] for ln in rows[1:]])
-    except FileNotFoundError:
+    except (FileNotFoundError, IsADirectoryError):
         raise ProblemError(str(path), "an existing CSV file", "missing file") from None
     except ValueError as e:
         raise ProblemError(str(path), f"a CSV with a header and {ncols} numeric columns", str(e)) from None
@@ -428,7 +445,8 @@ def _read_csv(path: Path, ncols: int) -> np.ndarray:
 
 def build_aero(axial_csv: Path, normal_csv: Path, span: float = AERO_ALPHA_SPAN,
                points: int = AERO_ALPHA_POINTS) -> AeroTables:
-    """C_L, C_D(alpha, Mach) from C_A(M) and C_N_alpha(M) (per degree), as MODEL.md states."""
+    """C_L, C_D(alpha, Mach) from C_A(M) and C_N_alpha(M) (per degree): C_N = C_N_alpha alpha,
+    C_L = C_N cos(alpha) - C_A sin(alpha), C_D = C_N sin(alpha) + C_A cos(alpha) (docs/MODEL.md)."""
     ax = _read_csv(axial_csv, 2)
     nr = _read_csv(normal_csv, 2)
     mach = np.union1d(ax[:, 0], nr[:, 0])
@@ -439,107 +457,65 @@ def build_aero(axial_csv: Path, normal_csv: Path, span: float = AERO_ALPHA_SPAN,
     cl = cn * np.cos(alpha)[:, None] - ca[None, :] * np.sin(alpha)[:, None]
     cd = cn * np.sin(alpha)[:, None] + ca[None, :] * np.cos(alpha)[:, None]
     return AeroTables(alpha=alpha, mach=mach, cl=cl, cd=cd,
-                      source=f"C_A: {axial_csv.name}; C_N_alpha: {normal_csv.name}")
+                      source=f"C_A: {Path(axial_csv).name}; C_N_alpha: {Path(normal_csv).name}")
 
 
 def load_atmosphere(csv: Path) -> AtmosphereTable:
     d = _read_csv(csv, 4)
     return AtmosphereTable(altitude=d[:, 0], temperature=d[:, 1], pressure=d[:, 2], density=d[:, 3],
-                           source=csv.name)
+                           source=Path(csv).name)
 
 
-def _get(tbl: dict, key: str, where: str, default: Any = dataclasses.MISSING):
-    if key in tbl:
-        return tbl[key]
-    if default is dataclasses.MISSING:
-        raise ProblemError(f"{where}.{key}", "present in the vehicle file", "missing")
-    return default
+def load_tables(data: DataFiles) -> tuple[AeroTables, AtmosphereTable]:
+    """The aero and atmosphere tables a DataFiles names."""
+    pick = lambda p, default: Path(p) if p else default
+    return (build_aero(pick(data.aero_axial, DEFAULT_AXIAL), pick(data.aero_normal_slope, DEFAULT_NORMAL_SLOPE)),
+            load_atmosphere(pick(data.atmosphere, DEFAULT_ATMOSPHERE)))
 
 
-def _deg(v: Any, name: str) -> float:
-    return _num(name, v) * DEG
+# ---------------------------------------------------------------------------------------------
+# Vehicle files
+
+def toml_values(doc: dict) -> dict[str, Any]:
+    """A parsed vehicle file as {dotted key: value}; an unknown table or key is an error naming it."""
+    out: dict[str, Any] = {}
+    for table, body in doc.items():
+        if table not in schema.TABLES:
+            raise UnknownKey(table, list(schema.TABLES), "table")
+        if table == STAGE:
+            if not isinstance(body, list):
+                raise ProblemError(STAGE, "a list of [[stage]] tables", type(body).__name__)
+            items = [(f"{STAGE}.{i + 1}", t) for i, t in enumerate(body)]
+            if len(body) != schema.N_STAGES:
+                raise ProblemError(STAGE, f"exactly {schema.N_STAGES} [[stage]] tables", len(body))
+        else:
+            items = [(table, body)]
+        for prefix, tbl in items:
+            if not isinstance(tbl, dict):
+                raise ProblemError(prefix, "a table", tbl)
+            for k, v in tbl.items():
+                key = f"{prefix}.{k}"
+                schema.spec(key)   # unknown keys fail here, with the closest known one
+                out[key] = v
+    return out
 
 
 def load_problem(path: str | Path | None = None, **sections: Any) -> Problem:
-    """Load a vehicle/mission TOML (degrees in the file) into a Problem; sections override as in replace()."""
+    """Load a vehicle/mission TOML (the schema's units: degrees for angles) into a Problem; `sections`
+    then override whole sections with SI values, as in Problem.replace()."""
     path = Path(path) if path is not None else DEFAULT_VEHICLE
     try:
         doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
+    except (FileNotFoundError, IsADirectoryError):
         raise ProblemError("vehicle file", "an existing TOML file", str(path)) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ProblemError(f"vehicle file {path}", "valid TOML", f"parse error: {e}") from None
     if not isinstance(doc.get("vehicle"), dict):
         raise ProblemError("vehicle", "a [vehicle] table", "missing")
-    v = doc["vehicle"]
-    stages = doc.get("stage")
-    if not isinstance(stages, list):
-        raise ProblemError("stage", "a list of [[stage]] tables", "missing")
-    st = tuple(Stage(name=str(s.get("name", f"stage-{i + 1}")),
-                     propellant_mass=_get(s, "propellant_mass", f"stage[{i}]"),
-                     inert_mass=_get(s, "inert_mass", f"stage[{i}]"),
-                     vacuum_thrust=_get(s, "vacuum_thrust", f"stage[{i}]"),
-                     vacuum_isp=_get(s, "vacuum_isp", f"stage[{i}]"),
-                     nozzle_exit_area=_get(s, "nozzle_exit_area", f"stage[{i}]")) for i, s in enumerate(stages))
-    vehicle = Vehicle(name=str(v.get("name", path.stem)), reference_diameter=_get(v, "reference_diameter", "vehicle"),
-                      upper_mass=_get(v, "upper_mass", "vehicle"), stages=st)
-    files = doc.get("data", {})
-    base = path.parent
-    def data_path(key: str, default: Path) -> Path:
-        return (base / files[key]).resolve() if key in files else default
-    aero = build_aero(data_path("aero_axial", ASSETS / "aero" / "aero_axial.csv"),
-                      data_path("aero_normal_slope", ASSETS / "aero" / "aero_normal_slope.csv"))
-    atm = load_atmosphere(data_path("atmosphere", ASSETS / "atmosphere" / "us1976_above_86km.csv"))
-    ini, fin, con = doc.get("initial", {}), doc.get("final", {}), doc.get("constants", {})
-    mkw: dict[str, Any] = {}
-    for key, name, conv in (("time", "t0", None), ("altitude", "h0", None), ("range_angle", "beta0", "deg"),
-                            ("flight_path_angle", "gamma0", "deg"), ("launch_latitude", "latitude", "deg"),
-                            ("launch_longitude", "longitude", "deg"), ("launch_azimuth", "azimuth", "deg"),
-                            ("speed", "v0", None)):
-        if key in ini:
-            mkw[name] = _deg(ini[key], f"initial.{key}") if conv else ini[key]
-    if "altitude" in fin:
-        mkw["h_f"] = fin["altitude"]
-    if "flight_path_angle" in fin:
-        mkw["gamma_f"] = _deg(fin["flight_path_angle"], "final.flight_path_angle")
-    for key, name in (("R0", "R0"), ("g0", "g0"), ("omega_E", "omega_e")):
-        if key in con:
-            mkw[name] = con[key]
-    mission = Mission(**mkw)
-    c = doc.get("constraints", {})
-    constraints = Constraints(q_alpha_max=c.get("q_alpha_max", Constraints.q_alpha_max),
-                              alpha_max=_deg(c["alpha_max"], "constraints.alpha_max") if "alpha_max" in c
-                              else Constraints.alpha_max)
-    a = doc.get("alpha_program", {})
-    ap = AlphaProgram(
-        vertical_time=a.get("vertical_time", AlphaProgram.vertical_time),
-        alpha_max=_deg(a["alpha_max"], "alpha_program.alpha_max") if "alpha_max" in a else AlphaProgram.alpha_max,
-        time_constant=a.get("time_constant", AlphaProgram.time_constant),
-        stage2_amplitude=_deg(a["stage2_alpha_max"], "alpha_program.stage2_alpha_max")
-        if "stage2_alpha_max" in a else AlphaProgram.stage2_amplitude)
-    prob = Problem(vehicle=vehicle, aero=aero, atmosphere=atm, mission=mission, constraints=constraints,
-                   alpha_program=ap, source=str(path))
-    extra = {}
-    for sec in ("weights", "grid", "dynamic", "options"):
-        if isinstance(doc.get(sec), dict):
-            extra[sec] = _toml_section(sec, doc[sec])
-    if extra:
-        prob = prob.replace(**extra)
+    if not isinstance(doc.get(STAGE), list):
+        raise ProblemError(STAGE, "a list of [[stage]] tables", "missing")
+    prob = build_problem(toml_values(doc), source=str(path), relative_to=path.parent)
     return prob.replace(**sections) if sections else prob
-
-
-_DEG_KEYS = {("grid", "beta_max_deg"): "beta_max", ("dynamic", "control_span_deg"): "control_span",
-             ("options", "gamma_tolerance_deg"): "gamma_tolerance"}
-
-
-def _toml_section(sec: str, tbl: dict) -> dict:
-    out = {}
-    for k, v in tbl.items():
-        if (sec, k) in _DEG_KEYS:
-            out[_DEG_KEYS[(sec, k)]] = _deg(v, f"{sec}.{k}")
-        else:
-            out[k] = v
-    return out
 
 
 def default_problem(**sections: Any) -> Problem:

@@ -12,7 +12,8 @@ from numba import njit
 
 from .constants import GAMMA_AIR, G0_M_S2, NUMBA_OPTS, P_SEA_LEVEL_PA, R_AIR_J_KG_K, R_EARTH_GEOPOT_M, T_SEA_LEVEL_K
 from .params import (P_AE1, P_AE2, P_AERO_SCALE, P_AMAX, P_FA_DH, P_FA_H0, P_QAMAX, P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_MDOT1, P_MDOT2, P_MU,
-                     P_R0, P_S, P_T1, P_T2, P_THRUST_SCALE, P_TVAC1, P_TVAC2, Tables, pack)
+                     P_R0, P_S, P_T1, P_T2, P_THRUST_SCALE, P_TVAC1, P_TVAC2, FAST_ATM_DH_M, FAST_ATM_H0_M,
+                     FAST_ATM_TOP_M, Tables, pack)
 
 # U.S. 1976, geopotential layer bases (m) and lapse rates (K/m) up to 84.852 km (= 86 km geometric).
 _HB = np.array([0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0, 84852.0])
@@ -72,7 +73,7 @@ def atmosphere(h, atm_h, atm_t, atm_logp, atm_logrho):
     if w > 1.0:
         w = 1.0
     temp = atm_t[k] + w * (atm_t[k + 1] - atm_t[k])
-    # MODEL.md: above 86 km the speed of sound keeps its 86 km value.
+    # docs/MODEL.md: above 86 km the speed of sound keeps its 86 km value.
     a = math.sqrt(GAMMA_AIR * R_AIR_J_KG_K * atm_t[0])
     return rho, p, a, temp
 
@@ -216,6 +217,21 @@ def fast_atmosphere_table(atm_h, atm_t, atm_logp, atm_logrho, h0, dh, top):
     out = np.empty((h.size, 4))
     _atmosphere_loop(h, out, atm_h, atm_t, atm_logp, atm_logrho)
     return np.ascontiguousarray(np.column_stack([np.log(out[:, 0]), np.log(out[:, 1]), out[:, 2]]))
+
+
+_FAST_CACHE: dict = {}
+
+
+def fast_atmosphere(tables: Tables) -> np.ndarray:
+    """(N, 3) log rho, log p, a on the uniform grid P[P_FA_H0] + k P[P_FA_DH] (cached per atmosphere)."""
+    key = (tables.atm_h.tobytes(), tables.atm_logp.tobytes(), tables.atm_logrho.tobytes(), tables.atm_t.tobytes())
+    fast = _FAST_CACHE.get(key)
+    if fast is None:
+        fast = fast_atmosphere_table(tables.atm_h, tables.atm_t, tables.atm_logp, tables.atm_logrho,
+                                     FAST_ATM_H0_M, FAST_ATM_DH_M, FAST_ATM_TOP_M)
+        _FAST_CACHE.clear()
+        _FAST_CACHE[key] = fast
+    return fast
 
 
 @njit(**NUMBA_OPTS)

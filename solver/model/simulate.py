@@ -11,13 +11,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .constants import IMPACT_ALTITUDE_M, STALL_SPEED_M_S
 from .params import P_DROP1, P_R0, P_T1, P_T2, Tables, pack
 from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
 from .problem import Problem
 
 RTOL = 1e-10
 ATOL = np.array([1e-7, 1e-11, 1e-7, 1e-5, 1e-13])   # V m/s, gamma rad, m kg, r m, beta rad
-IMPACT_ALTITUDE_M = -1.0    # below this the vehicle has hit the ground
 
 
 def saturate(alpha: float, r: float, V: float, P: np.ndarray, tab: Tables) -> float:
@@ -93,7 +93,7 @@ def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=N
     ev_impact.terminal, ev_impact.direction = True, -1
 
     def ev_stall(t, y):
-        return y[0] - 1.0
+        return y[0] - STALL_SPEED_M_S
     ev_stall.terminal, ev_stall.direction = True, -1
 
     def ev_target(t, y):

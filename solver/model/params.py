@@ -99,19 +99,3 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     tables = Tables(f(a.altitude), f(a.temperature), f(np.log(a.pressure)), f(np.log(a.density)),
                     f(at.alpha), f(at.mach), f(at.cl), f(at.cd))
     return P, tables
-
-
-_FAST_CACHE: dict = {}
-
-
-def fast_atmosphere(tables: Tables) -> np.ndarray:
-    """(N, 3) log rho, log p, a on the uniform grid P[P_FA_H0] + k P[P_FA_DH] (cached per atmosphere)."""
-    key = (tables.atm_h.tobytes(), tables.atm_logp.tobytes(), tables.atm_logrho.tobytes(), tables.atm_t.tobytes())
-    fast = _FAST_CACHE.get(key)
-    if fast is None:
-        from .physics import fast_atmosphere_table
-        fast = fast_atmosphere_table(tables.atm_h, tables.atm_t, tables.atm_logp, tables.atm_logrho,
-                                     FAST_ATM_H0_M, FAST_ATM_DH_M, FAST_ATM_TOP_M)
-        _FAST_CACHE.clear()
-        _FAST_CACHE[key] = fast
-    return fast

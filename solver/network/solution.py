@@ -12,12 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .problem import Problem
+from ..model.problem import Problem
+from ..model.trajectory import TRAJECTORY_COLUMNS, UNITS
 
-TRAJECTORY_COLUMNS = ("t", "h", "beta", "downrange", "V", "gamma", "m", "alpha", "alpha_cmd", "alpha_trim", "theta", "q",
-                      "q_alpha", "mach", "thrust", "drag", "lift", "stage")
-UNITS = dict(t="s", h="m", beta="rad", downrange="m", V="m/s", gamma="rad", m="kg", alpha="rad", alpha_cmd="rad", alpha_trim="rad",
-             theta="rad", q="Pa", q_alpha="Pa rad", mach="-", thrust="N", drag="N", lift="N", stage="-")
 STATUSES = ("optimal", "tolerance_not_met", "infeasible", "cancelled")
 
 

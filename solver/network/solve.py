@@ -7,70 +7,24 @@ import time
 
 import numpy as np
 
+from ..model.problem import Problem
+from ..model.simulate import resimulate
+from ..model.trajectory import build_trajectory, terminal_figures
 from .layout import COUNTER_NAMES
-from .params import P_M_BURNOUT2, P_T1
-from .physics import flight_quantities
-from .problem import Problem
-from .simulate import resimulate
+from .modes import ArcModel, mode_of
 from .solution import Solution
 from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, stack_field, terminal_errors,
                     within_tolerance)
 
 
-def model_class(mode: str):
-    """The arc model class of a mode."""
-    if mode == "paper":
-        from .mode_paper import PaperModel
-        return PaperModel
-    from .mode_dynamic import DynamicModel
-    return DynamicModel
-
-
-def make_model(problem: Problem):
-    """The arc model of the problem's mode."""
-    return model_class(problem.options.mode)(problem)
-
-
-def build_trajectory(problem: Problem, wp: dict) -> dict:
-    """All reported columns from the waypoints (t, V, gamma, m, r, beta, alpha[, alpha_trim])."""
-    R0 = problem.mission.R0
-    h = np.asarray(wp["r"]) - R0
-    fq = flight_quantities(problem, wp["t"], h, wp["V"], wp["gamma"], wp["m"], wp["alpha"])
-    beta = np.asarray(wp["beta"])
-    traj = dict(t=np.asarray(wp["t"]), h=h, beta=beta, downrange=R0 * (beta - beta[0]), V=np.asarray(wp["V"]),
-                gamma=np.asarray(wp["gamma"]), m=np.asarray(wp["m"]), alpha=np.asarray(wp["alpha"]),
-                alpha_trim=np.asarray(wp.get("alpha_trim", wp["alpha"])),
-                theta=np.asarray(wp["alpha"]) + np.asarray(wp["gamma"]),
-                q=fq["q"], q_alpha=fq["q_alpha"], mach=fq["mach"], thrust=fq["thrust"], drag=fq["drag"],
-                lift=fq["lift"], stage=fq["stage"].astype(float))
-    traj["alpha_cmd"] = np.asarray(wp.get("alpha_cmd", wp["alpha"]))
-    if "q_alpha" in wp:   # a mode that knows the q*alpha it flew (saturated controls) reports that
-        traj["q_alpha"] = np.asarray(wp["q_alpha"])
-    return traj
-
-
-def stage2_propellant_left(problem: Problem, P, t_f: float, m_f: float) -> float:
-    """Stage-2 propellant (kg) left at t_f with mass m_f (all of it before staging)."""
-    if t_f <= P[P_T1]:
-        return float(problem.vehicle.stages[1].propellant_mass)
-    return float(max(m_f - P[P_M_BURNOUT2], 0.0))
-
-
-def _summary(problem: Problem, traj: dict, P) -> dict:
-    mi = problem.mission
-    t_f, m_f, V_f, g_f = traj["t"][-1], traj["m"][-1], traj["V"][-1], traj["gamma"][-1]
-    left = stage2_propellant_left(problem, P, t_f, m_f)
-    return dict(flight_time_s=float(t_f - traj["t"][0]), final_time_s=float(t_f), final_mass_kg=float(m_f),
-                final_altitude_m=float(traj["h"][-1]), final_V_m_s=float(V_f), final_gamma_deg=math.degrees(g_f),
-                stage2_propellant_left_kg=float(left), dV_m_s=float(V_f - mi.v_f), dV_rel=float((V_f - mi.v_f) / mi.v_f),
-                dgamma_deg=math.degrees(g_f - mi.gamma_f), max_q_pa=float(np.max(traj["q"])),
-                max_q_alpha=float(np.max(np.abs(traj["q_alpha"]))), q_alpha_limit=problem.constraints.q_alpha_max,
-                downrange_m=float(traj["downrange"][-1]))
+def make_model(problem: Problem) -> ArcModel:
+    """The arc model of the problem's mode (an unknown mode is a ProblemError)."""
+    return mode_of(problem)(problem)
 
 
 def resimulate_solution(sol: Solution) -> Solution:
     """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
-    saturated = model_class(sol.problem.options.mode).saturated_controls
+    saturated = mode_of(sol.problem).saturated_controls
     return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, saturated))
 
 
@@ -119,7 +73,7 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
             msg = "no top-layer label is within the terminal tolerances; the closest one is reported"
     states, ids = backtrack(layers, j, idx)
     refined = None
-    if status == "tolerance_not_met" and hasattr(model, "refine"):
+    if status == "tolerance_not_met":
         refined = _refine(model, states, mi, opt)
         if refined is not None:
             states, info = refined
@@ -128,7 +82,7 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
                    f"of its last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
     wp = model.waypoints(states)
     traj = build_trajectory(problem, wp)
-    summary = _summary(problem, traj, model.P)
+    summary = terminal_figures(problem, traj, model.P)
     if status == "tolerance_not_met":
         msg += f" (V off by {100 * summary['dV_rel']:.2f} %, gamma off by {summary['dgamma_deg']:.2f} deg)"
     resim = resimulate(problem, traj, model.saturated_controls) if opt.resimulate else {"status": "off"}

@@ -6,22 +6,27 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .constants import NUMBA_OPTS, PAR_OPTS
-from .layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T,
+from ...model.constants import MAX_ARC_STEPS, NUMBA_OPTS, PAR_OPTS, STALL_SPEED_M_S
+from ..layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T,
                      S_V)
-from .params import P_DROP1, P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_R0, P_T1, P_T2
-from .physics import alpha_program, eom_saturated, stage_at
+from ...model.params import P_DROP1, P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_R0, P_T1, P_T2
+from ...model.physics import alpha_program, eom_saturated, stage_at
 
 
 ARC_LANDED = 0
 ARC_DESCENDS = 1      # r stops rising before the next layer
 ARC_STALLS = 2        # V collapsed
-ARC_TOO_LONG = 3      # no landing within MAX_STEPS steps
+ARC_TOO_LONG = 3      # no landing within MAX_ARC_STEPS steps
 ARC_DUPLICATE = 4     # the same flight as a less extreme control that was saturated throughout
 CTRL_CONTINUOUS = -2  # S_CTRL of a refined arc: its commanded alpha is S_ALPHA, not one of the control set
 LAND_TOL_M = 1e-3     # m, |r - r_next| accepted as landed
-MAX_STEPS = 4000
-V_MIN_M_S = 1.0       # m/s
+
+# Fields of fly_arc's result tuple.
+FA_STATUS, FA_T, FA_V, FA_GAMMA, FA_M, FA_R, FA_BETA, FA_QA_MAX, FA_ALPHA0, FA_STEPS, FA_SATURATED = range(11)
+FA_STATE = slice(FA_T, FA_BETA + 1)   # t, V, gamma, m, r, beta: the label state's first six columns
+# Columns of fly_arc's step record: the state after each step, the alpha used over it and q at its start.
+REC_T, REC_V, REC_GAMMA, REC_M, REC_R, REC_BETA, REC_ALPHA, REC_Q = range(8)
+N_REC = 8
 
 
 @njit(**NUMBA_OPTS)
@@ -47,7 +52,7 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
     """Fly under commanded alpha ac from (t, V, g, m, r, b) until r = r_next.
 
     Steps are at most dt_max and aimed at the layer (a Newton step on r), split at t1 (stage-1 inert mass
-    dropped) and t2. rec: (N, 8) array or (0, 8); rows t, V, gamma, m, r, beta, alpha used, q at each step.
+    dropped) and t2. rec: (N, N_REC) array or (0, N_REC); one REC_* row a step.
     Returns (status, t, V, g, m, r, b, max |q alpha|, alpha used at the start, steps, saturated throughout).
     """
     t1, t2 = P[P_T1], P[P_T2]
@@ -58,11 +63,11 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
     nrec = rec.shape[0]
     n = 0
     all_sat = True
-    for it in range(MAX_STEPS):
+    for it in range(MAX_ARC_STEPS):
         dr = r_next - r
         if abs(dr) <= LAND_TOL_M:
             return ARC_LANDED, t, V, g, m, r, b, qa_max, a0, n, all_sat
-        if V < V_MIN_M_S:
+        if V < STALL_SPEED_M_S:
             return ARC_STALLS, t, V, g, m, r, b, qa_max, a0, n, all_sat
         rdot = V * math.sin(g)
         if dr > 0.0 and rdot <= 0.0:
@@ -99,10 +104,10 @@ def fly_arc(t, V, g, m, r, b, ac, r_next, P, fa, aa, am, acl, acd, rec):
             # that leads to it keeps the alpha it started with.
             n -= 1
             if n < nrec:
-                au, q = rec[n, 6], rec[n, 7]
+                au, q = rec[n, REC_ALPHA], rec[n, REC_Q]
         if n < nrec:
-            rec[n, 0], rec[n, 1], rec[n, 2], rec[n, 3] = t, V, g, m
-            rec[n, 4], rec[n, 5], rec[n, 6], rec[n, 7] = r, b, au, q
+            rec[n, REC_T], rec[n, REC_V], rec[n, REC_GAMMA], rec[n, REC_M] = t, V, g, m
+            rec[n, REC_R], rec[n, REC_BETA], rec[n, REC_ALPHA], rec[n, REC_Q] = r, b, au, q
         n += 1
     return ARC_TOO_LONG, t, V, g, m, r, b, qa_max, a0, n, all_sat
 
@@ -117,7 +122,7 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
     control is an offset added to the eq 9 alpha program at the arc's start time.
     """
     nc = controls.shape[0]
-    rec = np.zeros((0, 8))
+    rec = np.zeros((0, N_REC))
     for k in prange(n_prev):
         s = st_prev[k]
         base = alpha_program(s[S_T], P) if on_program else 0.0
@@ -134,13 +139,14 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
             ac = base + controls[c]
             res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], ac, r_next, P,
                           fa, aa, am, acl, acd, rec)
-            status[a] = res[0]
-            saturated = res[10] and controls[c] != 0.0
+            status[a] = res[FA_STATUS]
+            saturated = res[FA_SATURATED] and controls[c] != 0.0
             o = cand[a]
-            o[S_T], o[S_V], o[S_GAMMA], o[S_M], o[S_R], o[S_BETA] = res[1], res[2], res[3], res[4], res[5], res[6]
+            o[S_T], o[S_V], o[S_GAMMA] = res[FA_T], res[FA_V], res[FA_GAMMA]
+            o[S_M], o[S_R], o[S_BETA] = res[FA_M], res[FA_R], res[FA_BETA]
             o[S_ALPHA] = ac
-            o[S_ALPHA_TRIM] = res[8]
-            o[S_QALPHA] = res[7]
+            o[S_ALPHA_TRIM] = res[FA_ALPHA0]
+            o[S_QALPHA] = res[FA_QA_MAX]
             o[S_LIFT] = 0.0
             o[S_DRAG] = 0.0
             o[S_CTRL] = c

@@ -1,4 +1,4 @@
-"""Numba kernels of the `paper` mode: one layer of the label-setting sweep (sections 3.1-3.4, MODEL.md)."""
+"""Numba kernels of the `paper` mode: one layer of the label-setting sweep (sections 3.1-3.4, docs/MODEL.md)."""
 from __future__ import annotations
 
 import math
@@ -6,11 +6,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .constants import NUMBA_OPTS, PAR_OPTS
-from .layout import (C_EVALUATED, C_FEASIBLE, C_PRUNED_QALPHA, C_PRUNED_STALL, C_PRUNED_TRIM, S_ALPHA, S_ALPHA_TRIM,
+from ...model.constants import NUMBA_OPTS, PAR_OPTS
+from ..layout import (C_EVALUATED, C_FEASIBLE, C_PRUNED_QALPHA, C_PRUNED_STALL, C_PRUNED_TRIM, S_ALPHA, S_ALPHA_TRIM,
                      S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T, S_V)
-from .params import (P_AMAX, P_DROP1, P_GF, P_MU, P_QAMAX, P_S, P_T1, P_T2, P_TRIM, P_VF, P_WG, P_WT, P_WV)
-from .physics import _bracket, alpha_program, coeff_at, invert_at, thrust_mdot
+from ...model.params import (P_AMAX, P_DROP1, P_GF, P_MU, P_QAMAX, P_S, P_T1, P_T2, P_TRIM, P_VF, P_WG, P_WT, P_WV)
+from ...model.physics import _bracket, alpha_program, coeff_at, invert_at, thrust_mdot
 
 COST_ABSOLUTE, COST_SIGNED, COST_CHORD = 0, 1, 2
 COST_KINDS = {"absolute": COST_ABSOLUTE, "signed": COST_SIGNED, "chord": COST_CHORD}
@@ -47,7 +47,7 @@ def source_row(V, gin, m, t, rk, rho, p_amb, a_snd, P, aero_mach, out):
 
 @njit(**NUMBA_OPTS)
 def paper_arc(src, rk, ri, cosd, sind, g, p_amb, P, aero_alpha, aero_cl, aero_cd):
-    """One arc (k, j-1) -> (i, j) as MODEL.md states the paper's method; src is the source's row.
+    """One arc (k, j-1) -> (i, j) as docs/MODEL.md states the paper's method; src is the source's row.
 
     Returns (dt, V_end, gamma_arc, m_end, t_end, alpha_trim, trim_bad, L, D).
     """
@@ -73,7 +73,7 @@ def paper_arc(src, rk, ri, cosd, sind, g, p_amb, P, aero_alpha, aero_cl, aero_cd
         # The arc stays within one stage (the common case).
         Vn = V + ((src[SRC_T0] * ca - D) / m - g * sgam) * dt
         return dt, Vn, gam, m - src[SRC_MD0] * dt, t + dt, a_trim, trim_bad, L, D
-    # Thrust integrates only while a stage burns; the arc is split at t1 and t2 (MODEL.md).
+    # Thrust integrates only while a stage burns; the arc is split at t1 and t2 (docs/MODEL.md).
     t1, t2 = P[P_T1], P[P_T2]
     tt, rem, Vn, mn = t, dt, V, m
     while rem > 0.0:

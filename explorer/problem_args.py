@@ -1,0 +1,96 @@
+"""Command-line flags <-> a Problem: one flag per schema field (its dotted TOML key, in its unit), a few short forms.
+
+explorer.cli reads argv with these; the explorer and the compare report build their Problem from the parsed flags.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from solver import MODES, Problem, build_problem, load_problem, mode_class
+from solver.model import schema
+from solver.model.schema import Spec
+from solver.network.modes import choices
+
+SET = "set:"          # argparse dest prefix of a schema field's flag
+
+
+def _parser_for(spec: Spec):
+    """argparse `type` for a schema field: its kind, and its optional word (auto/off)."""
+    def parse(text: str):
+        t = text.strip()
+        if spec.optional and t.lower() == spec.optional:
+            return t.lower()          # Spec.check reads the word as None
+        if spec.kind == "bool":
+            if t.lower() in ("true", "1", "yes", "on"):
+                return True
+            if t.lower() in ("false", "0", "no", "off"):
+                return False
+            raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+        if spec.kind in ("float", "int"):
+            try:
+                return int(t) if spec.kind == "int" and t.lstrip("+-").isdigit() else float(t)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"expected {spec.range_text()}, got {text!r}") from None
+        return text
+    parse.__name__ = spec.kind    # argparse names the type in its error
+    return parse
+
+
+def _metavar(s: Spec) -> str:
+    if s.kind == "int":
+        return "N"
+    if s.kind == "float":
+        return "X" if s.unit == "-" else s.unit.upper().replace(" ", "_")
+    return s.kind.upper()
+
+
+def add_problem_args(ap: argparse.ArgumentParser) -> None:
+    """Flags that override the vehicle file: one per schema field, named by its dotted TOML key and in its
+    unit (degrees for angles), plus a few short forms."""
+    g = ap.add_argument_group("problem (overrides the vehicle file)")
+    g.add_argument("--vehicle", type=Path, default=None,
+                   help="vehicle/mission TOML (default: the packaged vehicles/default.toml)")
+    g.add_argument("--mode", dest=SET + "options.mode", choices=tuple(MODES), default=None,
+                   help="arc model, as --options.mode")
+    g.add_argument("--layers", type=int, default=None,
+                   help="altitude layers of the active mode's network (paper: --grid.n, dynamic: --dynamic.layers)")
+    g.add_argument("--weights", type=float, nargs=3, metavar=("W_t", "W_V", "W_gamma"), default=None,
+                   help="cost weights, >= 0; scaled to sum to 1")
+    g.add_argument("--no-resim", action="store_true", help="skip the solve_ivp re-simulation (--options.resimulate false)")
+    for table in schema.TABLES:
+        tg = ap.add_argument_group(f"[{table}] in the vehicle file")
+        for s in schema.all_specs():
+            if s.key.split(".")[0] != table:
+                continue
+            opts = choices(s)
+            unit = "" if s.unit == "-" else f" [{s.unit}]"
+            text = f"{s.label}{unit}: {s.range_text() if not opts else 'one of ' + ', '.join(opts)}"
+            tg.add_argument(s.flag(), dest=SET + s.key, type=_parser_for(s), choices=opts or None, default=None,
+                            metavar=_metavar(s),
+                            help=text + (f". {s.help}" if s.help else ""))
+
+
+def flag_values(args: argparse.Namespace) -> dict:
+    """{dotted key: value} of the schema flags given on the command line (short forms included)."""
+    out = {k[len(SET):]: v for k, v in vars(args).items() if k.startswith(SET) and v is not None}
+    if getattr(args, "weights", None) is not None:
+        out.update(zip(("weights.W_t", "weights.W_V", "weights.W_gamma"), args.weights))
+    if getattr(args, "no_resim", False):
+        out["options.resimulate"] = False
+    return out
+
+
+def problem_from_args(args: argparse.Namespace, defaults: bool = False) -> Problem:
+    """The vehicle file's problem with the flags applied. defaults=True first applies the active mode's
+    interactive network settings (ArcModel.interactive), so a flag still wins over them."""
+    base = load_problem(args.vehicle)
+    values = flag_values(args)
+    mode = mode_class(values.get("options.mode", base.options.mode))
+    if defaults:
+        base = base.replace(**mode.interactive)
+    if getattr(args, "layers", None) is not None:
+        values.setdefault(f"{mode.settings}.{mode.layers_field}", args.layers)
+    if "grid.m" in values and "grid.K" not in values and base.grid.K > values["grid.m"]:
+        values["grid.K"] = values["grid.m"]   # a smaller grid keeps a field of view that fits
+    return build_problem(values, base=base, relative_to=Path.cwd())

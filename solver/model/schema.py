@@ -1,0 +1,342 @@
+"""One definition of every configurable field: its TOML key, unit, range, label and help.
+
+The vehicle file, the command line and the GUI all speak the *user's* units of this table (degrees for
+angles, SI otherwise); the Python API and the solver speak SI (radians). A field's SI value is
+`scale * value`. The same `Spec.check` validates a value from any of them, so a range is written once.
+
+Why no schema library: the Problem is a tree of frozen dataclasses that the solver, the baselines and
+every consumer already read, and validation must name the TOML key, the range in the user's unit and the
+value. A table of specs keyed by the TOML key, checked by one function, does that in about 300 lines
+and drives the loader, argparse and viser without a second type layer (pydantic, msgspec and cattrs
+would each add one; tyro would own the CLI but not the GUI or the file).
+"""
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .constants import DEG
+
+STAGE = "stage"          # the TOML array of tables, one per stage; keys read stage.N.field, N from 1
+N_STAGES = 2
+AUTO, OFF = "auto", "off"  # the words a file or the command line uses for an optional field's None
+
+
+class ProblemError(ValueError):
+    """A bad input: names the field, the allowed range and the value it got."""
+
+    def __init__(self, field_name: str, allowed: str, got: Any, message: str | None = None):
+        self.field = field_name
+        self.allowed = allowed
+        self.got = got
+        super().__init__(message or f"{field_name}: must be {allowed}, got {got!r}")
+
+
+class UnknownKey(ProblemError):
+    """A key or table that no field has; the message names the closest known one."""
+
+    def __init__(self, key: str, known: list[str], what: str = "key"):
+        close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+        if close:
+            hint = f" (did you mean {close[0]!r}?)"
+        else:   # no near miss: list the known names beside it
+            prefix = key.rsplit(".", 1)[0] + "." if "." in key else ""
+            near = [k[len(prefix):] for k in known if k.startswith(prefix)] or known
+            hint = f" (known: {', '.join(near)})"
+        super().__init__(key, f"a known {what}", key, f"{key}: unknown {what}{hint}")
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One configurable field. `key` is the dotted TOML key; stage fields use N for the stage number."""
+    key: str                    #: "final.altitude", "stage.N.vacuum_isp"
+    section: str                #: Problem attribute holding it: "mission", "vehicle", "stage", ...
+    attr: str                   #: the dataclass field
+    kind: str = "float"         #: float, int, bool, choice, str, path
+    unit: str = "-"             #: the unit of the file, CLI and GUI value
+    scale: float = 1.0          #: SI value = scale * value
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple = ()         #: for kind "choice"; empty with `registry` set: the registry's names
+    registry: str = ""          #: "modes": the choices are the network's registered modes
+    optional: str = ""          #: "": required value; AUTO or OFF: None is allowed and means that
+    zero_is_none: bool = False  #: 0 means None (a tolerance of 0 is off)
+    label: str = ""
+    help: str = ""
+    step: float | None = None   #: GUI step in the field's unit
+    slider: bool = False        #: GUI: a slider (a narrow, often-moved range) instead of a number box
+
+    # -------------------------------------------------------------- text
+    def range_text(self) -> str:
+        if self.kind == "bool":
+            return "true or false"
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind in ("str", "path"):
+            return "a string"
+        kind = "an integer" if self.kind == "int" else "a finite number"
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        unit = "" if self.unit == "-" else f" {self.unit}"
+        rng = f"{kind} in {'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'}{unit}"
+        if self.optional:
+            rng += f", or {self.optional!r}" + (" (or 0)" if self.zero_is_none else "")
+        return rng
+
+    def flag(self) -> str:
+        return "--" + self.key
+
+    def for_stage(self, n: int) -> "Spec":
+        from dataclasses import replace
+        return replace(self, key=self.key.replace(".N.", f".{n}."), label=f"stage {n} {self.label}")
+
+    # -------------------------------------------------------------- values
+    def check(self, v: Any, choices: tuple | None = None) -> Any:
+        """v in this field's unit, checked: returns it normalised (float, int, bool, str or None)."""
+        if v is None or (isinstance(v, str) and self.optional and v.strip().lower() == self.optional):
+            if self.optional:
+                return None
+            raise ProblemError(self.key, self.range_text(), v)
+        if self.kind == "bool":
+            if not isinstance(v, (bool, np.bool_)):
+                raise ProblemError(self.key, self.range_text(), v)
+            return bool(v)
+        if self.kind == "choice":
+            opts = choices if choices is not None else self.choices
+            if opts and v not in opts:
+                raise ProblemError(self.key, "one of " + ", ".join(repr(c) for c in opts), v)
+            if not isinstance(v, str) or not v:
+                raise ProblemError(self.key, "a non-empty string", v)
+            return v
+        if self.kind in ("str", "path"):
+            if not isinstance(v, str):
+                raise ProblemError(self.key, self.range_text(), v)
+            return v
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ProblemError(self.key, self.range_text(), v)
+        x = float(v)
+        if not math.isfinite(x):
+            raise ProblemError(self.key, self.range_text(), v)
+        if self.zero_is_none and x == 0.0:
+            return None
+        if self.kind == "int" and x != int(x):
+            raise ProblemError(self.key, self.range_text(), v)
+        if self.lo is not None and (x < self.lo or (self.lo_open and x == self.lo)):
+            raise ProblemError(self.key, self.range_text(), v)
+        if self.hi is not None and (x > self.hi or (self.hi_open and x == self.hi)):
+            raise ProblemError(self.key, self.range_text(), v)
+        return int(x) if self.kind == "int" else x
+
+    def to_si(self, v: Any, choices: tuple | None = None) -> Any:
+        x = self.check(v, choices)
+        return x * self.scale if self.kind == "float" and x is not None and self.scale != 1.0 else x
+
+    def from_si(self, x: Any) -> Any:
+        """The SI value x in this field's unit (None stays None)."""
+        if self.kind != "float" or x is None or self.scale == 1.0:
+            return x
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+            return x
+        return float(x) / self.scale
+
+
+def _f(key, section, attr, unit, lo, hi, label, help="", *, scale=1.0, lo_open=False, hi_open=False,
+       step=None, slider=False, optional="", zero_is_none=False, kind="float") -> Spec:
+    return Spec(key, section, attr, kind, unit, scale, lo, hi, lo_open, hi_open, optional=optional,
+                zero_is_none=zero_is_none, label=label, help=help, step=step, slider=slider)
+
+
+def _i(key, section, attr, lo, hi, label, help="", *, step=1, slider=False) -> Spec:
+    return Spec(key, section, attr, "int", "-", 1.0, lo, hi, label=label, help=help, step=step, slider=slider)
+
+
+def _c(key, section, attr, choices, label, help="", registry="") -> Spec:
+    return Spec(key, section, attr, "choice", choices=tuple(choices), registry=registry, label=label, help=help)
+
+
+def _b(key, section, attr, label, help="") -> Spec:
+    return Spec(key, section, attr, "bool", label=label, help=help)
+
+
+SPACINGS = ("quadratic", "linear")
+CONTROL_SETS = ("absolute", "program_offset")
+PAPER_COSTS = ("absolute", "signed", "chord")
+
+#: Every field, in the order the GUI and --help show them.
+SPECS: tuple[Spec, ...] = (
+    # [vehicle] and [[stage]]
+    Spec("vehicle.name", "vehicle", "name", "str", label="vehicle name"),
+    _f("vehicle.reference_diameter", "vehicle", "reference_diameter", "m", 0, 20, "reference diameter",
+       "sets the aerodynamic reference area S = pi d^2 / 4", lo_open=True, step=0.01),
+    _f("vehicle.upper_mass", "vehicle", "upper_mass", "kg", 0, 1e6, "upper mass",
+       "carried to orbit: payload, margin, fairing", step=1.0),
+    Spec("stage.N.name", STAGE, "name", "str", label="name"),
+    _f("stage.N.propellant_mass", STAGE, "propellant_mass", "kg", 0, 1e7, "propellant mass", lo_open=True, step=10.0),
+    _f("stage.N.inert_mass", STAGE, "inert_mass", "kg", 0, 1e7, "inert mass", "dropped at the stage's burnout",
+       step=10.0),
+    _f("stage.N.vacuum_thrust", STAGE, "vacuum_thrust", "N", 0, 1e8, "vacuum thrust", "T = T_vac - A_e p(h)",
+       lo_open=True, step=1000.0),
+    _f("stage.N.vacuum_isp", STAGE, "vacuum_isp", "s", 0, 1000, "vacuum Isp", "mass flow T_vac / (Isp g0), constant",
+       lo_open=True, step=0.5),
+    _f("stage.N.nozzle_exit_area", STAGE, "nozzle_exit_area", "m^2", 0, 100, "nozzle exit area", step=0.01),
+    # [initial]
+    _f("initial.time", "mission", "t0", "s", 0, 1e5, "lift-off time", step=1.0),
+    _f("initial.altitude", "mission", "h0", "m", 0, 100e3, "launch altitude", step=10.0),
+    _f("initial.range_angle", "mission", "beta0", "deg", 0, 180, "initial range angle", scale=DEG, step=0.1),
+    _f("initial.flight_path_angle", "mission", "gamma0", "deg", 0, 90, "initial flight-path angle",
+       "from the local horizontal; 90 is a vertical launch", scale=DEG, step=0.1),
+    _f("initial.launch_latitude", "mission", "latitude", "deg", -90, 90, "launch latitude",
+       "sets the initial speed R0 omega_E cos(latitude) when initial.speed is auto", scale=DEG, step=0.1),
+    _f("initial.launch_longitude", "mission", "longitude", "deg", -360, 360, "launch longitude", "display only",
+       scale=DEG, step=0.1),
+    _f("initial.launch_azimuth", "mission", "azimuth", "deg", -360, 360, "launch azimuth",
+       "from north; orients the flight plane on the globe (display only)", scale=DEG, step=0.5),
+    _f("initial.speed", "mission", "v0", "m/s", 0, 20000, "initial speed",
+       "auto: R0 omega_E cos(latitude), along the initial flight path", lo_open=True, step=1.0, optional=AUTO),
+    # [final]
+    _f("final.altitude", "mission", "h_f", "m", 0, 2000e3, "target altitude", "of the circular orbit; above the launch",
+       lo_open=True, step=1000.0),
+    _f("final.flight_path_angle", "mission", "gamma_f", "deg", -90, 90, "final flight-path angle", scale=DEG, step=0.1),
+    # [constants]
+    _f("constants.R0", "mission", "R0", "m", 1e3, 1e8, "Earth radius", step=1.0),
+    _f("constants.g0", "mission", "g0", "m/s^2", 0, 100, "standard gravity", "mu = g0 R0^2", lo_open=True, step=0.001),
+    _f("constants.omega_E", "mission", "omega_e", "rad/s", 0, 1e-2, "Earth rotation rate",
+       "sets only the initial speed in the planar model", step=1e-7),
+    # [constraints]
+    _f("constraints.q_alpha_max", "constraints", "q_alpha_max", "Pa rad", 0, 1e6, "(q alpha)_max",
+       "|q alpha| limit (eq 8)", lo_open=True, step=100.0, slider=True),
+    _f("constraints.alpha_max", "constraints", "alpha_max", "deg", 0, 90, "alpha_max, |alpha| limit", scale=DEG,
+       lo_open=True, step=0.5, slider=True),
+    # [alpha_program]
+    _f("alpha_program.vertical_time", "alpha_program", "vertical_time", "s", 0, 1000, "t0, vertical rise",
+       "eq 9: alpha = 0 until t0", step=0.5, slider=True),
+    _f("alpha_program.alpha_max", "alpha_program", "alpha_max", "deg", -90, 90, "A1, stage-1 amplitude",
+       "eq 9's stage-1 hump peaks at -A1", scale=DEG, step=0.1, slider=True),
+    _f("alpha_program.time_constant", "alpha_program", "time_constant", "s", 0, 1e4, "time constant 1/a",
+       lo_open=True, step=0.5, slider=True),
+    _f("alpha_program.stage2_alpha_max", "alpha_program", "stage2_amplitude", "deg", -90, 90,
+       "A2, stage-2 amplitude (signed)", scale=DEG, step=0.1, slider=True),
+    # [weights]
+    _f("weights.W_t", "weights", "W_t", "-", 0, 1, "W_t, time weight", "the three weights are scaled to sum 1",
+       step=0.01, slider=True),
+    _f("weights.W_V", "weights", "W_V", "-", 0, 1, "W_V, speed weight", step=0.01, slider=True),
+    _f("weights.W_gamma", "weights", "W_gamma", "-", 0, 1, "W_gamma, flight-path-angle weight", step=0.01, slider=True),
+    # [grid]: the paper mode's network
+    _i("grid.m", "grid", "m", 2, 100000, "m, range nodes a layer", step=10, slider=True),
+    _i("grid.n", "grid", "n", 2, 10000, "n, altitude layers", "layer 1 is the launch, layer n the target", slider=True),
+    _i("grid.K", "grid", "K", 1, 100000, "K, field of view", "node (i, j) is fed by nodes i-K+1..i below; K <= m",
+       slider=True),
+    _c("grid.beta_spacing", "grid", "beta_spacing", SPACINGS, "range spacing", "eq 29 (quadratic) or linear"),
+    _c("grid.altitude_spacing", "grid", "altitude_spacing", SPACINGS, "altitude spacing", "eq 29 (quadratic) or linear"),
+    _f("grid.beta_max", "grid", "beta_max", "deg", 0, 180, "beta_max, last range node", scale=DEG, lo_open=True,
+       step=0.01, slider=True),
+    _f("grid.target_altitude", "grid", "target_altitude", "m", 0, 2000e3, "top-layer altitude",
+       "auto: the target altitude final.altitude", lo_open=True, step=1000.0, optional=AUTO),
+    # [dynamic]: the dynamic mode's network
+    _i("dynamic.layers", "dynamic", "layers", 2, 10000, "layers", "altitude layers, launch to target", slider=True),
+    _c("dynamic.altitude_spacing", "dynamic", "altitude_spacing", SPACINGS, "layer spacing",
+       "quadratic: thin layers low down, where the ascent is sensitive"),
+    _i("dynamic.n_controls", "dynamic", "n_controls", 1, 1001, "controls", "angles of attack flown from each label",
+       slider=True),
+    _c("dynamic.control_set", "dynamic", "control_set", CONTROL_SETS, "control set",
+       "absolute alpha in +-span, or offsets to the eq 9 program"),
+    _f("dynamic.control_span", "dynamic", "control_span", "deg", 0, 90, "control span",
+       "the controls span +-this, denser near 0; auto: constraints.alpha_max", scale=DEG, step=0.5, optional=AUTO),
+    _i("dynamic.gamma_bins", "dynamic", "gamma_bins", 1, 10_000_000, "gamma bins", "flight-path-angle bins a layer",
+       slider=True),
+    _f("dynamic.speed_bin", "dynamic", "speed_bin", "m/s", 0, 10000, "speed bin", "width of a label's speed bin",
+       lo_open=True, step=1.0, slider=True),
+    _f("dynamic.dt_max", "dynamic", "dt_max", "s", 1e-3, 100, "RK4 step, atmosphere",
+       "largest arc integration step below dynamic.high_altitude", step=0.05, slider=True),
+    _f("dynamic.dt_max_high", "dynamic", "dt_max_high", "s", 1e-3, 100, "RK4 step, high",
+       "largest arc integration step above dynamic.high_altitude (smooth, drag-free flight)", step=0.25, slider=True),
+    _f("dynamic.high_altitude", "dynamic", "high_altitude", "m", 0, 1e7, "long-step altitude", step=1000.0),
+    _i("dynamic.max_labels", "dynamic", "max_labels", 1, 10_000_000, "labels a layer, at most", step=100),
+    _i("dynamic.refine_arcs", "dynamic", "refine_arcs", 0, 10000, "refined arcs",
+       "if no top label meets the tolerances, refine the last arcs' alpha (0: off)"),
+    # [options]
+    _c("options.mode", "options", "mode", (), "arc model", "dynamic: flyable arcs (ours); paper: the method as published",
+       registry="modes"),
+    _b("options.enforce_trim", "options", "enforce_trim", "enforce trim", "paper mode: also require |alpha_trim| <= alpha_max"),
+    _f("options.speed_tolerance", "options", "speed_tolerance", "-", 0, 1, "speed tolerance",
+       "|V - V_f| / V_f at the goal; 0 or off: no filter", lo_open=True, step=0.0005, slider=True, optional=OFF,
+       zero_is_none=True),
+    _f("options.gamma_tolerance", "options", "gamma_tolerance", "deg", 0, 180, "flight-path tolerance",
+       "|gamma - gamma_f| at the goal; 0 or off: no filter", scale=DEG, lo_open=True, step=0.05, slider=True,
+       optional=OFF, zero_is_none=True),
+    _b("options.resimulate", "options", "resimulate", "re-simulate", "re-fly the result with solve_ivp"),
+    _c("options.paper_cost", "options", "paper_cost", PAPER_COSTS, "paper cost",
+       "paper mode: eq 26 with |errors|, as printed (signed), or the chord-length test cost"),
+    # [data]
+    Spec("data.aero_axial", "data", "aero_axial", "path", label="C_A(Mach) table",
+         help="CSV, Mach and C_A; empty: the packaged table"),
+    Spec("data.aero_normal_slope", "data", "aero_normal_slope", "path", label="C_N_alpha(Mach) table",
+         help="CSV, Mach and dC_N/dalpha per degree; empty: the packaged table"),
+    Spec("data.atmosphere", "data", "atmosphere", "path", label="atmosphere above 86 km",
+         help="CSV, altitude m, T K, p Pa, rho kg/m^3; empty: the packaged U.S. 1976 rows"),
+)
+
+_TEMPLATES = {s.key: s for s in SPECS}
+TABLES = tuple(dict.fromkeys(s.key.split(".")[0] for s in SPECS))   #: the vehicle file's tables, in order
+
+
+def stage_number(key: str) -> int | None:
+    """N of a key stage.N.field (None for other keys)."""
+    parts = key.split(".")
+    if parts[0] == STAGE and len(parts) == 3 and parts[1].isdigit():
+        return int(parts[1])
+    return None
+
+
+def spec(key: str) -> Spec:
+    """The Spec of a dotted key; an unknown key or table is an UnknownKey error naming the closest one."""
+    n = stage_number(key)
+    if n is not None:
+        parts = key.split(".")
+        t = _TEMPLATES.get(f"{STAGE}.N.{parts[2]}")
+        if t is not None and 1 <= n <= N_STAGES:
+            return t.for_stage(n)
+    elif key in _TEMPLATES and ".N." not in key:
+        return _TEMPLATES[key]
+    table = key.split(".")[0]
+    if table not in TABLES:
+        raise UnknownKey(table, list(TABLES), "table")
+    raise UnknownKey(key, all_keys())
+
+
+def all_specs() -> list[Spec]:
+    """Every concrete field, stage templates expanded to stage.1 .. stage.N_STAGES."""
+    out = []
+    for s in SPECS:
+        if s.section == STAGE:
+            continue
+        out.append(s)
+        if s.key == "vehicle.upper_mass":   # the stages follow the vehicle's own fields
+            out += [t.for_stage(n) for n in range(1, N_STAGES + 1) for t in SPECS if t.section == STAGE]
+    return out
+
+
+def all_keys() -> list[str]:
+    return [s.key for s in all_specs()]
+
+
+def section_specs(section: str) -> list[Spec]:
+    """The templates of one Problem section ("stage" for the per-stage fields)."""
+    return [s for s in SPECS if s.section == section]
+
+
+def validate(obj: Any, section: str, stage: int | None = None) -> None:
+    """Check every field of a section's dataclass (SI values) against its spec; raise ProblemError."""
+    for s in section_specs(section):
+        if stage is not None:
+            s = s.for_stage(stage)
+        if s.registry:        # checked against the registry by the network, which owns it
+            s.check(getattr(obj, s.attr), choices=())
+            continue
+        s.check(s.from_si(getattr(obj, s.attr)))

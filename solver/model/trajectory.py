@@ -1,0 +1,54 @@
+"""A trajectory's reported columns and its terminal figures, shared by the network and the baselines."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .params import P_M_BURNOUT2, P_T1
+from .physics import flight_quantities
+from .problem import Problem
+
+#: Columns of a trajectory, in the CSV's order, and their units.
+TRAJECTORY_COLUMNS = ("t", "h", "beta", "downrange", "V", "gamma", "m", "alpha", "alpha_cmd", "alpha_trim", "theta", "q",
+                      "q_alpha", "mach", "thrust", "drag", "lift", "stage")
+UNITS = dict(t="s", h="m", beta="rad", downrange="m", V="m/s", gamma="rad", m="kg", alpha="rad", alpha_cmd="rad",
+             alpha_trim="rad", theta="rad", q="Pa", q_alpha="Pa rad", mach="-", thrust="N", drag="N", lift="N", stage="-")
+
+
+def build_trajectory(problem: Problem, wp: dict) -> dict:
+    """All reported columns from the waypoints (t, V, gamma, m, r, beta, alpha[, alpha_trim, alpha_cmd, q_alpha])."""
+    R0 = problem.mission.R0
+    h = np.asarray(wp["r"]) - R0
+    fq = flight_quantities(problem, wp["t"], h, wp["V"], wp["gamma"], wp["m"], wp["alpha"])
+    beta = np.asarray(wp["beta"])
+    traj = dict(t=np.asarray(wp["t"]), h=h, beta=beta, downrange=R0 * (beta - beta[0]), V=np.asarray(wp["V"]),
+                gamma=np.asarray(wp["gamma"]), m=np.asarray(wp["m"]), alpha=np.asarray(wp["alpha"]),
+                alpha_trim=np.asarray(wp.get("alpha_trim", wp["alpha"])),
+                theta=np.asarray(wp["alpha"]) + np.asarray(wp["gamma"]),
+                q=fq["q"], q_alpha=fq["q_alpha"], mach=fq["mach"], thrust=fq["thrust"], drag=fq["drag"],
+                lift=fq["lift"], stage=fq["stage"].astype(float))
+    traj["alpha_cmd"] = np.asarray(wp.get("alpha_cmd", wp["alpha"]))
+    if "q_alpha" in wp:   # a mode that knows the q*alpha it flew (saturated controls) reports that
+        traj["q_alpha"] = np.asarray(wp["q_alpha"])
+    return traj
+
+
+def stage2_propellant_left(problem: Problem, P, t_f: float, m_f: float) -> float:
+    """Stage-2 propellant (kg) left at t_f with mass m_f (all of it before staging)."""
+    if t_f <= P[P_T1]:
+        return float(problem.vehicle.stages[1].propellant_mass)
+    return float(max(m_f - P[P_M_BURNOUT2], 0.0))
+
+
+def terminal_figures(problem: Problem, traj: dict, P) -> dict:
+    """Flight time, final state, terminal errors, max q and |q alpha|, stage-2 propellant left."""
+    mi = problem.mission
+    t_f, m_f, V_f, g_f = traj["t"][-1], traj["m"][-1], traj["V"][-1], traj["gamma"][-1]
+    left = stage2_propellant_left(problem, P, t_f, m_f)
+    return dict(flight_time_s=float(t_f - traj["t"][0]), final_time_s=float(t_f), final_mass_kg=float(m_f),
+                final_altitude_m=float(traj["h"][-1]), final_V_m_s=float(V_f), final_gamma_deg=math.degrees(g_f),
+                stage2_propellant_left_kg=float(left), dV_m_s=float(V_f - mi.v_f), dV_rel=float((V_f - mi.v_f) / mi.v_f),
+                dgamma_deg=math.degrees(g_f - mi.gamma_f), max_q_pa=float(np.max(traj["q"])),
+                max_q_alpha=float(np.max(np.abs(traj["q_alpha"]))), q_alpha_limit=problem.constraints.q_alpha_max,
+                downrange_m=float(traj["downrange"][-1]))

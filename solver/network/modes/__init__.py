@@ -1,0 +1,31 @@
+"""The registry of arc models. Adding a mode is one module (an ArcModel) and one line here."""
+from __future__ import annotations
+
+from ...model.problem import Problem
+from ...model.schema import ProblemError, Spec
+from .base import ArcModel
+from .dynamic import DynamicModel
+from .paper import PaperModel
+
+MODES: dict[str, type[ArcModel]] = {m.name: m for m in (DynamicModel, PaperModel)}
+
+
+def mode_class(name: str) -> type[ArcModel]:
+    """The arc model registered as `name`; an unknown name is a ProblemError."""
+    try:
+        return MODES[name]
+    except (KeyError, TypeError):
+        raise ProblemError("options.mode", "one of " + ", ".join(repr(m) for m in MODES), name) from None
+
+
+def mode_of(problem: Problem) -> type[ArcModel]:
+    """The arc model a problem selects."""
+    return mode_class(problem.options.mode)
+
+
+def choices(spec: Spec) -> tuple:
+    """A schema field's allowed values, with a registry's names filled in."""
+    return tuple(MODES) if spec.registry == "modes" else spec.choices
+
+
+__all__ = ["ArcModel", "MODES", "choices", "mode_class", "mode_of"]

@@ -1,0 +1,86 @@
+"""The one interface every arc model (mode) meets. The sweep, the solve and every consumer use only this."""
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import numpy as np
+
+from ...model.params import pack
+from ...model.problem import Problem
+from ..grid import layer_radii
+from ..sweep import Layer
+
+
+class ArcModel(abc.ABC):
+    """An arc model: how labels start, how one layer follows from the one below, and how a path flies.
+
+    Class attributes and classmethods describe the mode before a solve (for the CLI, GUI and recorder);
+    an instance is built per solve and drives the sweep.
+    """
+    name: ClassVar[str]                 #: the options.mode value that selects it
+    title: ClassVar[str]                #: one line for menus and help
+    settings: ClassVar[str]             #: the Problem section holding its network settings ("grid", "dynamic")
+    layers_field: ClassVar[str]         #: the field of `settings` that counts the altitude layers
+    spacing_field: ClassVar[str] = "altitude_spacing"   #: the field of `settings` with their spacing law
+    saturated_controls: ClassVar[bool]  #: True: the commanded alpha is clipped at the q*alpha boundary in flight
+    interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.P, self.tab = pack(problem)
+        self.n_layers = self.layers(problem)
+        self.radii = self.layer_radii(problem)
+
+    # -------------------------------------------------------------- what consumers need before a solve
+    @classmethod
+    def layers(cls, problem: Problem) -> int:
+        """Altitude layers of the network, launch to top."""
+        return int(getattr(getattr(problem, cls.settings), cls.layers_field))
+
+    @classmethod
+    def layer_radii(cls, problem: Problem) -> np.ndarray:
+        """r_j (m) of the network's layers."""
+        s = getattr(problem, cls.settings)
+        return layer_radii(problem, cls.layers(problem), getattr(s, cls.spacing_field))
+
+    @classmethod
+    def grid_nodes(cls, problem: Problem) -> np.ndarray | None:
+        """Range angles (rad) of fixed nodes shared by every layer, or None when labels land anywhere."""
+        return None
+
+    @classmethod
+    def range_extent(cls, problem: Problem) -> float | None:
+        """rad, the range angle the grid spans from the launch point, or None when the flight sets it."""
+        return None
+
+    @classmethod
+    def estimate_arcs(cls, problem: Problem) -> int | None:
+        """Arcs a solve will evaluate, if known before it runs."""
+        return None
+
+    @classmethod
+    def describe(cls, problem: Problem) -> str:
+        """One line: the mode and its network size."""
+        return f"{cls.name} mode, {cls.layers(problem)} layers"
+
+    # -------------------------------------------------------------- the sweep
+    @abc.abstractmethod
+    def first_layer(self) -> Layer:
+        """The launch layer's labels."""
+
+    @abc.abstractmethod
+    def step(self, j: int, prev: Layer, counters: np.ndarray) -> Layer:
+        """Layer j from layer j-1; adds this layer's arc counts to counters (solver.network.layout.C_*)."""
+
+    @abc.abstractmethod
+    def goal_key(self, layer: Layer, mask: np.ndarray) -> np.ndarray:
+        """The goal is the label with the smallest key among the mask's (the top layer's candidates)."""
+
+    @abc.abstractmethod
+    def waypoints(self, states: np.ndarray) -> dict:
+        """The trajectory (t, V, gamma, m, r, beta, alpha, ...) along a backtracked path of label states."""
+
+    def refine(self, states: np.ndarray):
+        """A terminal refinement of a path that missed the tolerances: (states, info) or None (none here)."""
+        return None

@@ -110,7 +110,8 @@ class Controls:
         src = Path(p.source).resolve() if p.source else DEFAULT_VEHICLE.resolve()
         name = next((k for k, v in self.vehicles.items() if v == src), next(iter(self.vehicles)))
         self.vehicle = g.add_dropdown("Vehicle file (packaged vehicles)", tuple(self.vehicles), initial_value=name,
-                                      hint="loads the file's vehicle, mission, constraints and alpha program")
+                                      hint="loads the file's vehicle, stages, initial and final conditions, constants, constraints, alpha "
+                                           "program and data files; weights, networks and options stay")
         self.vehicle_note = g.add_markdown("")
         self.inputs.append(self.vehicle)   # its handler (the app's) reloads values first, then asks to solve
 

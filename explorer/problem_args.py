@@ -83,12 +83,14 @@ def flag_values(args: argparse.Namespace) -> dict:
 
 def problem_from_args(args: argparse.Namespace, defaults: bool = False) -> Problem:
     """The vehicle file's problem with the flags applied. defaults=True first applies the active mode's
-    interactive network settings (ArcModel.interactive), so a flag still wins over them."""
+    interactive network settings (ArcModel.interactive of every mode, so switching mode in the GUI stays
+    interactive too); a flag still wins over them."""
     base = load_problem(args.vehicle)
     values = flag_values(args)
     mode = mode_class(values.get("options.mode", base.options.mode))
     if defaults:
-        base = base.replace(**mode.interactive)
+        for m in MODES.values():
+            base = base.replace(**m.interactive)
     if getattr(args, "layers", None) is not None:
         values.setdefault(f"{mode.settings}.{mode.layers_field}", args.layers)
     if "grid.m" in values and "grid.K" not in values and base.grid.K > values["grid.m"]:

@@ -127,7 +127,17 @@ def test_each_field_is_settable_from_toml_and_cli_alike(key, base, tmp_path):
     assert same(from_cli, want), (key, from_cli, want)
 
 
-@pytest.mark.parametrize("key", [s.key for s in SPECS if s.kind in ("float", "int")])
+def test_weights_are_scaled_and_a_negative_one_is_refused_alike(tmp_path):
+    args = build_parser().parse_args(["solve", "--weights", "3", "1", "0"])
+    w = problem_from_args(args).weights
+    assert (w.W_t, w.W_V, w.W_gamma) == pytest.approx((0.75, 0.25, 0.0))
+    with pytest.raises(ProblemError, match=r"^weights.W_V: must be a finite number in \[0, inf\]"):
+        load_problem(toml_with_key(tmp_path, "weights.W_V", -1.0))
+    with pytest.raises(ProblemError, match=r"^weights.W_V: must be a finite number in \[0, inf\]"):
+        problem_from_args(build_parser().parse_args(["solve", "--weights.W_V", "-1"]))
+
+
+@pytest.mark.parametrize("key", [s.key for s in SPECS if s.kind in ("float", "int") and s.section != "weights"])
 def test_out_of_range_is_the_same_error_everywhere(key, tmp_path, capsys):
     s = schema.spec(key)
     bad = s.hi * 2 + 1

@@ -390,6 +390,12 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
         if s.kind == "path":
             v = _data_path(s.check(v), relative_to)
         flat[key] = v
+    weights = [k for k in values if k.startswith("weights.")]
+    if weights:   # scaled to sum 1 first: the inputs need only be >= 0 (each is checked in [0, 1] after)
+        keys = ("weights.W_t", "weights.W_V", "weights.W_gamma")
+        d = dataclasses.asdict(Weights())
+        w = Weights.normalised(*(flat.get(k, d[k.split(".")[1]]) for k in keys))
+        flat.update(zip(keys, (w.W_t, w.W_V, w.W_gamma)))
     if base is None:
         for key in REQUIRED:
             if key not in flat:
@@ -407,11 +413,6 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
     for n, st in stages.items():
         st.setdefault("name", f"stage-{n}")
     kw["vehicle"].setdefault("name", Path(source).stem if source else "vehicle")
-    w = kw["weights"]
-    if w:
-        d = Weights()
-        kw["weights"] = dataclasses.asdict(Weights.normalised(w.get("W_t", d.W_t), w.get("W_V", d.W_V),
-                                                              w.get("W_gamma", d.W_gamma)))
     vehicle = Vehicle(stages=tuple(Stage(**stages[n]) for n in sorted(stages)), **kw.pop("vehicle"))
     data = DataFiles(**kw.pop("data"))
     sections = {name: _SECTIONS[name](**v) for name, v in kw.items()}

@@ -109,11 +109,6 @@ def plane_points(problem: Problem, r, beta) -> np.ndarray:
 LAYER_ARC_SPAN_RAD = 0.7        # rad (40 deg), the layers drawn for a mode whose labels land anywhere
 
 
-def model_layer_radii(problem: Problem) -> np.ndarray:
-    """r_j (m) of the layers the problem's mode sweeps."""
-    return mode_of(problem).layer_radii(problem)
-
-
 def layer_crossings(r: np.ndarray, radii: np.ndarray, n_path: int) -> tuple[np.ndarray, np.ndarray]:
     """(layer j, waypoint k) pairs: the first waypoint at or above each layer the trajectory reaches.
 
@@ -402,7 +397,7 @@ class SolveRecorder:
             rec.log("world/trajectory", rr.LineStrips3D([pts], colors=NETWORK_COLOUR, radii=rr.Radius.ui_points(2.5),
                                                         labels=["network trajectory"]), static=True)
             r = prob.mission.R0 + np.asarray(tr["h"], float)
-            layer_j, wp_k = layer_crossings(r, model_layer_radii(prob), len(sol.path))
+            layer_j, wp_k = layer_crossings(r, mode_of(prob).layer_radii(prob), len(sol.path))
             # every waypoint on flight_time; the waypoint where the path crosses layer j also at layer = j
             for idx, k in (([rr.TimeColumn("flight_time", duration=t)], slice(None)),
                            ([rr.TimeColumn("layer", sequence=layer_j)], wp_k)):

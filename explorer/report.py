@@ -16,7 +16,6 @@ import json
 import math
 import platform
 import time
-import traceback
 from pathlib import Path
 
 import numpy as np

@@ -21,6 +21,7 @@ from rerun.chunk import RrdReader
 
 from explorer import recording as R
 from solver import default_problem, solve
+from solver import mode_of
 from solver.network.layout import S_BETA, S_R
 
 SMALL = dict(grid={"m": 200, "n": 30, "K": 30}, options={"mode": "paper"})
@@ -324,14 +325,14 @@ def test_dynamic_mode_recording(tmp_path):
     assert rrd.timelines() == {"layer", "flight_time"}
     assert "/world/grid/layers" in rrd.by_entity and "/world/grid/nodes" not in rrd.by_entity
     _, arcs = rrd.rows("/world/grid/layers", "LineStrips3D:strips")
-    assert len(arcs[-1]) == len(R.model_layer_radii(prob))
+    assert len(arcs[-1]) == len(mode_of(prob).layer_radii(prob))
     times, pos = rrd.rows("/world/labels", "Points3D:positions", "layer")
     assert times == sorted(counts) and [len(p) for p in pos] == [min(counts[j], 60) for j in times]
     ft, h = rrd.rows("/flight/h_km", "Scalars:scalars", "flight_time")
     np.testing.assert_allclose([v[0] for v in h], sol.trajectory["h"] / 1e3)
     lt, hl = rrd.rows("/flight/h_km", "Scalars:scalars", "layer")
     assert lt == list(range(len(lt))) and len(lt) == len(sol.path)
-    radii_km = R.model_layer_radii(prob)[: len(lt)] / 1e3
+    radii_km = mode_of(prob).layer_radii(prob)[: len(lt)] / 1e3
     assert np.all(np.asarray([v[0] for v in hl]) + prob.mission.R0 / 1e3 >= radii_km - 1e-6)
     assert rrd_verify(path).returncode == 0
 

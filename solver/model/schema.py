@@ -6,7 +6,7 @@ angles, SI otherwise); the Python API and the solver speak SI (radians). A field
 
 Why no schema library: the Problem is a tree of frozen dataclasses that the solver, the baselines and
 every consumer already read, and validation must name the TOML key, the range in the user's unit and the
-value. A table of specs keyed by the TOML key, checked by one function, does that in about 300 lines
+value. A table of specs keyed by the TOML key, checked by one function, does that in about 340 lines
 and drives the loader, argparse and viser without a second type layer (pydantic, msgspec and cattrs
 would each add one; tyro would own the CLI but not the GUI or the file).
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -93,7 +93,6 @@ class Spec:
         return "--" + self.key
 
     def for_stage(self, n: int) -> "Spec":
-        from dataclasses import replace
         return replace(self, key=self.key.replace(".N.", f".{n}."), label=f"stage {n} {self.label}")
 
     # -------------------------------------------------------------- values

@@ -176,7 +176,7 @@ class DynamicModel(ArcModel):
         +-alpha_max, so that the top-layer landing meets V_f and gamma_f. Every arc still lands on its
         layer. Returns (states, info) or None when it is off or no arc sequence lands.
         """
-        d, mi, opt = self.problem.dynamic, self.problem.mission, self.problem.options
+        d, mi = self.problem.dynamic, self.problem.mission
         n = states.shape[0]
         N = min(d.refine_arcs, n - 1)
         if N <= 0:

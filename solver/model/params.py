@@ -42,7 +42,9 @@ P_FA_H0 = 30      # m, first altitude of the fast atmosphere table
 P_FA_DH = 31      # m, its spacing
 P_DTMAX_HIGH = 32  # s, dynamic-mode RK4 step above P_H_HIGH
 P_H_HIGH = 33     # m, altitude above which the long step applies
-N_PARAMS = 34
+P_RATE = 34      # rad/s, pitch-rate limit; inf when off
+P_HOLD_END = 35  # s, dynamic: the attitude is held until this time (vertical rise); -inf when off
+N_PARAMS = 36
 
 FAST_ATM_H0_M = -1000.0       # m
 FAST_ATM_DH_M = 25.0          # m; log-linear interpolation error ~2e-6 relative (scale height >= 6 km)
@@ -89,6 +91,8 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     P[P_DTMAX] = problem.dynamic.dt_max
     P[P_DTMAX_HIGH] = problem.dynamic.dt_max_high
     P[P_H_HIGH] = problem.dynamic.high_altitude
+    P[P_HOLD_END] = P[P_AP_T0] if problem.dynamic.vertical_rise else -np.inf
+    P[P_RATE] = c.pitch_rate_max if c.pitch_rate_max is not None else np.inf
     P[P_AERO_SCALE] = 1.0
     P[P_THRUST_SCALE] = 1.0
     P[P_M_BURNOUT2] = v.upper_mass + s2.inert_mass

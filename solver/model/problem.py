@@ -169,6 +169,7 @@ class Mission:
 class Constraints:
     q_alpha_max: float = 5000.0         #: Pa rad, |q alpha| limit (eq 8)
     alpha_max: float = 20.0 * DEG       #: rad, |alpha| limit
+    pitch_rate_max: float | None = 2.0 * DEG  #: rad/s, |d theta/dt| limit; None: no limit
 
     def __post_init__(self):
         validate(self, "constraints")
@@ -235,12 +236,14 @@ class DynamicSettings:
     n_controls: int = 21                #: angles of attack per label
     control_set: str = "absolute"       #: "absolute" (alpha in +-span) or "program_offset" (eq 9 + offsets)
     control_span: float | None = None   #: rad, the controls span [-span, +span], denser near 0; None: alpha_max
+    alpha_bins: int = 1                 #: angle-of-attack bins in each (gamma, V) bin
     gamma_bins: int = 256               #: flight-path-angle bins, fine near 0 and 90 deg
     speed_bin: float = 45.0             #: m/s, speed bin width
     dt_max: float = 0.5                 #: s, largest RK4 step in the atmosphere
     dt_max_high: float = 2.0            #: s, largest RK4 step above high_altitude (smooth, drag-free flight)
     high_altitude: float = 100e3        #: m
     max_labels: int = 60000             #: cap on labels kept per layer
+    vertical_rise: bool = False         #: hold the attitude (alpha = 0) until the alpha program's t0
     refine_arcs: int = 10               #: if no top label meets the tolerances, refine the last arcs' alpha (0: off)
 
     def __post_init__(self):

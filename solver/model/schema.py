@@ -212,6 +212,9 @@ SPECS: tuple[Spec, ...] = (
        "|q alpha| limit (eq 8)", lo_open=True, step=100.0, slider=True),
     _f("constraints.alpha_max", "constraints", "alpha_max", "deg", 0, 90, "alpha_max, |alpha| limit", scale=DEG,
        lo_open=True, step=0.5, slider=True),
+    _f("constraints.pitch_rate_max", "constraints", "pitch_rate_max", "deg/s", 0, 90, "pitch-rate limit",
+       "|d theta/dt| limit on the attitude theta = gamma + alpha; 0 or off: no limit", scale=DEG, lo_open=True,
+       step=0.1, slider=True, optional=OFF, zero_is_none=True),
     # [alpha_program]
     _f("alpha_program.vertical_time", "alpha_program", "vertical_time", "s", 0, 1000, "t0, vertical rise",
        "eq 9: alpha = 0 until t0", step=0.5, slider=True),
@@ -247,6 +250,8 @@ SPECS: tuple[Spec, ...] = (
        "absolute alpha in +-span, or offsets to the eq 9 program"),
     _f("dynamic.control_span", "dynamic", "control_span", "deg", 0, 90, "control span",
        "the controls span +-this, denser near 0; auto: constraints.alpha_max", scale=DEG, step=0.5, optional=AUTO),
+    _i("dynamic.alpha_bins", "dynamic", "alpha_bins", 1, 1000, "alpha bins",
+       "angle-of-attack bins a (gamma, V) bin splits into, so labels of different attitude survive", slider=False),
     _i("dynamic.gamma_bins", "dynamic", "gamma_bins", 1, 10_000_000, "gamma bins", "flight-path-angle bins a layer",
        slider=False),
     _f("dynamic.speed_bin", "dynamic", "speed_bin", "m/s", 0, 10000, "speed bin", "width of a label's speed bin",
@@ -257,6 +262,8 @@ SPECS: tuple[Spec, ...] = (
        "largest arc integration step above dynamic.high_altitude (smooth, drag-free flight)", step=0.25, slider=False),
     _f("dynamic.high_altitude", "dynamic", "high_altitude", "m", 0, 1e7, "long-step altitude", step=1000.0),
     _i("dynamic.max_labels", "dynamic", "max_labels", 1, 10_000_000, "labels a layer, at most", step=100),
+    _b("dynamic.vertical_rise", "dynamic", "vertical_rise", "vertical rise to t0",
+       "hold the attitude (alpha = 0) until alpha_program.vertical_time, for tower clearance"),
     _i("dynamic.refine_arcs", "dynamic", "refine_arcs", 0, 10000, "refined arcs",
        "if no top label meets the tolerances, refine the last arcs' alpha (0: off)"),
     # [options]

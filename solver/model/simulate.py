@@ -42,6 +42,18 @@ class PiecewiseAlpha:
         return saturate(a, y[3], y[0], P, tab) if self.saturated else a
 
 
+class PiecewiseAttitude:
+    """Pitch attitude theta linear in time between knots; alpha = theta - gamma (the dynamic mode's flight)."""
+
+    def __init__(self, t_knots, theta):
+        self.t = np.asarray(t_knots, float)
+        self.theta = np.asarray(theta, float)
+        self.breaks = self.t[1:-1] if self.t.size > 2 else np.empty(0)
+
+    def __call__(self, t, y, P, tab):
+        return float(np.interp(t, self.t, self.theta)) - y[1]
+
+
 class ProgramAlpha:
     """The eq 9 alpha program, optionally saturated."""
 
@@ -140,10 +152,11 @@ def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=N
     return Flight(t=t, y=Y, alpha=alpha, status=status, R0=R0)
 
 
-def resimulate(problem: Problem, traj: dict, saturated: bool) -> dict:
-    """Re-fly a network trajectory with its alpha history held over each arc; report the divergence.
+def resimulate(problem: Problem, traj: dict, flown: str = "alpha") -> dict:
+    """Re-fly a network trajectory with its control history; report the divergence.
 
-    traj holds arrays t, h, V, gamma, m, beta and alpha_cmd (or alpha): the control held from point k to k+1.
+    traj holds arrays t, h, V, gamma, m, beta and alpha (held from point k to k+1) or, with flown
+    "attitude", theta (linear from point k to k+1).
     """
     P, tab = pack(problem)
     t = np.asarray(traj["t"], float)
@@ -158,7 +171,7 @@ def resimulate(problem: Problem, traj: dict, saturated: bool) -> dict:
         out["status"] = f"network flight time {t_end:.3g} s is not physical; re-simulated to 1e5 s"
         t_end = float(t[0] + 1e5)
     y0 = np.array([traj["V"][0], traj["gamma"][0], traj["m"][0], problem.mission.R0 + traj["h"][0], traj["beta"][0]])
-    ctl = PiecewiseAlpha(t, traj.get("alpha_cmd", traj["alpha"]), saturated=saturated)
+    ctl = PiecewiseAttitude(t, traj["theta"]) if flown == "attitude" else PiecewiseAlpha(t, traj["alpha"])
     fl = fly(problem, ctl, float(t[0]), y0, t_end, t_eval=t[(t > t[0]) & (t <= t_end)], P=P, tab=tab)
     R0 = problem.mission.R0
     # Compare at the network's own waypoint times that the flight reached.

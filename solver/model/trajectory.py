@@ -10,10 +10,10 @@ from .physics import flight_quantities
 from .problem import Problem
 
 #: Columns of a trajectory, in the CSV's order, and their units.
-TRAJECTORY_COLUMNS = ("t", "h", "beta", "downrange", "V", "gamma", "m", "alpha", "alpha_cmd", "alpha_trim", "theta", "q",
-                      "q_alpha", "mach", "thrust", "drag", "lift", "stage")
+TRAJECTORY_COLUMNS = ("t", "h", "beta", "downrange", "V", "gamma", "m", "alpha", "alpha_cmd", "alpha_trim", "theta",
+                      "theta_dot", "q", "q_alpha", "mach", "thrust", "drag", "lift", "stage")
 UNITS = dict(t="s", h="m", beta="rad", downrange="m", V="m/s", gamma="rad", m="kg", alpha="rad", alpha_cmd="rad",
-             alpha_trim="rad", theta="rad", q="Pa", q_alpha="Pa rad", mach="-", thrust="N", drag="N", lift="N", stage="-")
+             alpha_trim="rad", theta="rad", theta_dot="rad/s", q="Pa", q_alpha="Pa rad", mach="-", thrust="N", drag="N", lift="N", stage="-")
 
 
 def build_trajectory(problem: Problem, wp: dict) -> dict:
@@ -25,13 +25,33 @@ def build_trajectory(problem: Problem, wp: dict) -> dict:
     traj = dict(t=np.asarray(wp["t"]), h=h, beta=beta, downrange=R0 * (beta - beta[0]), V=np.asarray(wp["V"]),
                 gamma=np.asarray(wp["gamma"]), m=np.asarray(wp["m"]), alpha=np.asarray(wp["alpha"]),
                 alpha_trim=np.asarray(wp.get("alpha_trim", wp["alpha"])),
-                theta=np.asarray(wp["alpha"]) + np.asarray(wp["gamma"]),
+                theta=np.asarray(wp["theta"]) if "theta" in wp else np.asarray(wp["alpha"]) + np.asarray(wp["gamma"]),
                 q=fq["q"], q_alpha=fq["q_alpha"], mach=fq["mach"], thrust=fq["thrust"], drag=fq["drag"],
                 lift=fq["lift"], stage=fq["stage"].astype(float))
     traj["alpha_cmd"] = np.asarray(wp.get("alpha_cmd", wp["alpha"]))
+    traj["theta_dot"] = pitch_rate(traj["t"], traj["theta"])
     if "q_alpha" in wp:   # a mode that knows the q*alpha it flew (saturated controls) reports that
         traj["q_alpha"] = np.asarray(wp["q_alpha"])
     return traj
+
+
+def pitch_rate(t, theta) -> np.ndarray:
+    """rad/s, d theta/dt over the step from each point to the next (the last point repeats the last step's).
+
+    Points at the same time (a staging instant) take the neighbouring step's rate.
+    """
+    t, theta = np.asarray(t, float), np.asarray(theta, float)
+    if t.size < 2:
+        return np.zeros_like(t)
+    dt = np.diff(t)
+    d = np.diff(theta)
+    rate = np.where(dt > 0, d / np.where(dt > 0, dt, 1.0), np.nan)
+    ok = np.isfinite(rate)
+    if not ok.any():
+        return np.zeros_like(t)
+    idx = np.arange(rate.size)
+    rate = np.interp(idx, idx[ok], rate[ok]) if not ok.all() else rate
+    return np.append(rate, rate[-1])
 
 
 def stage2_propellant_left(problem: Problem, P, t_f: float, m_f: float) -> float:
@@ -51,4 +71,8 @@ def terminal_figures(problem: Problem, traj: dict, P) -> dict:
                 stage2_propellant_left_kg=float(left), dV_m_s=float(V_f - mi.v_f), dV_rel=float((V_f - mi.v_f) / mi.v_f),
                 dgamma_deg=math.degrees(g_f - mi.gamma_f), max_q_pa=float(np.max(traj["q"])),
                 max_q_alpha=float(np.max(np.abs(traj["q_alpha"]))), q_alpha_limit=problem.constraints.q_alpha_max,
-                downrange_m=float(traj["downrange"][-1]))
+                downrange_m=float(traj["downrange"][-1]),
+                max_pitch_rate_deg_s=math.degrees(float(np.max(np.abs(traj["theta_dot"])))) if "theta_dot" in traj
+                else math.nan,
+                pitch_rate_limit_deg_s=math.degrees(problem.constraints.pitch_rate_max)
+                if problem.constraints.pitch_rate_max is not None else math.nan)

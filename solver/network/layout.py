@@ -12,15 +12,16 @@ S_QALPHA = 8     # Pa rad, largest |q alpha| on the arc
 S_LIFT = 9       # N, paper mode: the lift the arc demands (else lift at the label)
 S_DRAG = 10      # N, drag used on the arc
 S_CTRL = 11      # index of the control (dynamic) or source node (paper) on the arc
-NS = 12
+S_THETA = 12     # rad, dynamic: the pitch attitude gamma + alpha at the label (continuous from arc to arc)
+NS = 13
 
 STATE_NAMES = ("t", "V", "gamma", "m", "r", "beta", "alpha", "alpha_trim", "q_alpha_arc", "lift_arc", "drag_arc",
-               "control")
+               "control", "theta")
 
 # Counters (arcs), summed over layers.
 C_EVALUATED = 0
 C_FEASIBLE = 1
-C_PRUNED_QALPHA = 2
+C_PRUNED_QALPHA = 2    # paper: the arc's q*alpha; dynamic: the flown alpha left the alpha or q*alpha limit
 C_PRUNED_STALL = 3     # V <= 0 at the arc's end
 C_PRUNED_TRIM = 4      # enforce_trim: |alpha_trim| > alpha_max
 C_PRUNED_CLIMB = 5     # dynamic: the arc cannot reach the next layer (descends or V collapses)

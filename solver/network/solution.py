@@ -15,7 +15,7 @@ import numpy as np
 from ..model.problem import Problem
 from ..model.trajectory import TRAJECTORY_COLUMNS, UNITS
 
-STATUSES = ("optimal", "tolerance_not_met", "infeasible", "cancelled")
+STATUSES = ("optimal", "unreachable", "tolerance_not_met", "infeasible", "cancelled")
 
 
 def atomic_write(path: str | Path, data: bytes | str) -> Path:
@@ -63,6 +63,9 @@ class Solution:
     parent: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  #: (r m, beta rad) per label
     path: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))     #: label index per layer
+    #: envelope (solver.network.envelope) of the top layer and, when no label met the tolerances, the
+    #: evidence: the envelope at a second grid, the binding limits and what relaxing each does
+    verdict: dict = field(default_factory=dict)
 
     @property
     def reached(self) -> np.ndarray:
@@ -77,7 +80,7 @@ class Solution:
         res = {k: v for k, v in self.resim.items() if k != "flight"}
         return _jsonable(dict(status=self.status, message=self.message, summary=self.summary, resim=res,
                               trajectory={k: self.trajectory[k] for k in TRAJECTORY_COLUMNS if k in self.trajectory},
-                              units=UNITS, path=self.path, problem=self.problem.to_dict()))
+                              units=UNITS, path=self.path, problem=self.problem.to_dict(), verdict=self.verdict))
 
     def to_json(self, path: str | Path) -> Path:
         return atomic_write(path, json.dumps(self.to_json_dict(), indent=1))
@@ -112,7 +115,8 @@ class Solution:
         prob = Problem.from_dict(meta["problem"])
         fix = lambda d: {k: (math.nan if v is None else v) for k, v in d.items()}
         return Solution(problem=prob, status=meta["status"], message=meta["message"], trajectory=trajectory,
-                        summary=fix(meta["summary"]), resim=fix(meta.get("resim", {})), **arrays)
+                        summary=fix(meta["summary"]), resim=fix(meta.get("resim", {})),
+                        verdict=meta.get("verdict") or {}, **arrays)
 
     @staticmethod
     def from_json(path: str | Path) -> "Solution":

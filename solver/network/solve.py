@@ -10,6 +10,7 @@ import numpy as np
 from ..model.problem import Problem
 from ..model.simulate import resimulate
 from ..model.trajectory import build_trajectory, terminal_figures
+from .envelope import envelope
 from .layout import COUNTER_NAMES
 from .modes import ArcModel, mode_of
 from .solution import Solution
@@ -24,8 +25,7 @@ def make_model(problem: Problem) -> ArcModel:
 
 def resimulate_solution(sol: Solution) -> Solution:
     """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
-    saturated = mode_of(sol.problem).saturated_controls
-    return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, saturated))
+    return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, mode_of(sol.problem).flown))
 
 
 def _refine(model, states, mi, opt):
@@ -85,7 +85,10 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
     summary = terminal_figures(problem, traj, model.P)
     if status == "tolerance_not_met":
         msg += f" (V off by {100 * summary['dV_rel']:.2f} %, gamma off by {summary['dgamma_deg']:.2f} deg)"
-    resim = resimulate(problem, traj, model.saturated_controls) if opt.resimulate else {"status": "off"}
+    resim = resimulate(problem, traj, model.flown) if opt.resimulate else {"status": "off"}
+    top = layers[j]
+    verdict = dict(envelope=envelope(top.state, top.reached, mi.R0, mi.v_f, mi.gamma_f, opt.speed_tolerance,
+                                     opt.gamma_tolerance))
     labels, parent, pos = stack_field(layers, n)
     t_total = time.perf_counter() - t0
     summary.update(mode=opt.mode, solve_time_s=t_sweep, total_time_s=t_total, arcs_evaluated=cnt["evaluated"],
@@ -94,4 +97,4 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
                    goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]),
                    refined=refined is not None, refinement=refined[1] if refined is not None else {})
     return Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
-                    labels=labels, parent=parent, positions=pos, path=ids)
+                    labels=labels, parent=parent, positions=pos, path=ids, verdict=verdict)

@@ -23,7 +23,7 @@ class ArcModel(abc.ABC):
     settings: ClassVar[str]             #: the Problem section holding its network settings ("grid", "dynamic")
     layers_field: ClassVar[str]         #: the field of `settings` that counts the altitude layers
     spacing_field: ClassVar[str] = "altitude_spacing"   #: the field of `settings` with their spacing law
-    saturated_controls: ClassVar[bool]  #: True: the commanded alpha is clipped at the q*alpha boundary in flight
+    flown: ClassVar[str]                #: "alpha": alpha held between points; "attitude": theta linear between them
     interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves
 
     def __init__(self, problem: Problem):

@@ -17,13 +17,15 @@ from ...model.constants import MAX_ARC_STEPS
 from ...model.params import P_M_BURNOUT2, P_T1, P_T2
 from ...model.physics import fast_atmosphere
 from ...model.problem import Problem
-from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_STALL,
-                      S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_V)
+from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_QALPHA,
+                      C_PRUNED_STALL, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_THETA,
+                      S_V)
 from ..sweep import Layer
 from .base import ArcModel
-from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_STALLS, ARC_TOO_LONG, CTRL_CONTINUOUS,
-                              FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, N_REC, REC_ALPHA, REC_BETA, REC_GAMMA,
-                              REC_M, REC_Q, REC_R, REC_T, REC_V, dynamic_arcs, fly_arc)
+from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
+                              CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
+                              REC_BETA, REC_GAMMA, REC_M, REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs,
+                              fly_arc)
 SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
@@ -60,7 +62,7 @@ class DynamicModel(ArcModel):
     title = "dynamic: every arc is integrated flight (flyable, ours)"
     settings = "dynamic"
     layers_field = "layers"
-    saturated_controls = True   # the commanded alpha is clipped at the q*alpha boundary in flight
+    flown = "attitude"   # the pitch attitude is linear in time between trajectory points
     interactive = {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0)}
 
     @classmethod
@@ -86,6 +88,7 @@ class DynamicModel(ArcModel):
         s = lay.state[0]
         s[S_T], s[S_V], s[S_GAMMA] = mi.t0, mi.initial_speed, mi.gamma0
         s[S_M], s[S_R], s[S_BETA] = self.problem.vehicle.liftoff_mass, self.radii[0], mi.beta0
+        s[S_THETA] = mi.gamma0   # alpha = 0 at lift-off
         s[S_CTRL] = -1
         return lay
 
@@ -111,6 +114,7 @@ class DynamicModel(ArcModel):
         counters[C_FEASIBLE] += int(landed.sum())
         counters[C_PRUNED_CLIMB] += int(np.sum((status == ARC_DESCENDS) | (status == ARC_TOO_LONG)))
         counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
+        counters[C_PRUNED_QALPHA] += int(np.sum(status == ARC_LIMIT))
         counters[C_PRUNED_DV] += int(landed.sum() - ok.sum())
         counters[C_PRUNED_BIN] += int(ok.sum()) - best.size
         return Layer(p=key[best].copy(), parent=(best // nc).astype(np.int64), state=cand[best])
@@ -138,8 +142,13 @@ class DynamicModel(ArcModel):
         arcs = np.flatnonzero(ok)
         if arcs.size == 0:
             return arcs
+        d = self.problem.dynamic
         bins = gamma_bins(cand[arcs, S_GAMMA], self.n_gamma) * self.n_speed + np.minimum(
-            (cand[arcs, S_V] / self.problem.dynamic.speed_bin).astype(np.int64), self.n_speed - 1)
+            (cand[arcs, S_V] / d.speed_bin).astype(np.int64), self.n_speed - 1)
+        if d.alpha_bins > 1:
+            span = self.problem.constraints.alpha_max
+            a = np.clip((cand[arcs, S_THETA] - cand[arcs, S_GAMMA] + span) / (2 * span), 0.0, 1.0)
+            bins = bins * d.alpha_bins + np.minimum((a * d.alpha_bins).astype(np.int64), d.alpha_bins - 1)
         order = np.lexsort((arcs, key[arcs], bins))
         b = bins[order]
         first = np.ones(b.size, bool)
@@ -194,12 +203,13 @@ class DynamicModel(ArcModel):
             rows = []
             s = states[j0]
             for i, a in enumerate(x):
-                res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], a, self.radii[j0 + 1 + i],
-                              self.P, *self.arc_tables, rec)
+                res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], s[S_THETA], a,
+                              self.radii[j0 + 1 + i], self.P, *self.arc_tables, rec)
                 if res[FA_STATUS] != ARC_LANDED:
                     return None
                 s = np.zeros_like(states[0])
                 s[:6] = res[FA_STATE]
+                s[S_THETA] = res[FA_THETA]
                 s[S_ALPHA], s[S_ALPHA_TRIM], s[S_QALPHA] = a, res[FA_ALPHA0], res[FA_QA_MAX]
                 s[S_CTRL] = CTRL_CONTINUOUS
                 rows.append(s)
@@ -233,18 +243,21 @@ class DynamicModel(ArcModel):
         return out, info
 
     def waypoints(self, states: np.ndarray) -> dict:
-        """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself."""
+        """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself.
+
+        The attitude theta is linear in time between consecutive points; alpha there is theta - gamma.
+        """
         first = np.zeros((1, N_REC))
         first[0, REC_T:REC_BETA + 1] = states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA]]
-        first[0, REC_ALPHA] = math.nan
+        first[0, REC_THETA] = states[0, S_THETA]
         rows = [first]
         cmd = []
         rec = np.zeros((MAX_ARC_STEPS, N_REC))
         for k in range(1, states.shape[0]):
             s, e = states[k - 1], states[k]
             ac = e[S_ALPHA]   # the commanded alpha of the arc (a control of the set, or a refined one)
-            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], ac, self.radii[k], self.P,
-                          *self.arc_tables, rec)
+            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], s[S_THETA], ac, self.radii[k],
+                          self.P, *self.arc_tables, rec)
             n = int(res[FA_STEPS])
             if res[FA_STATUS] != ARC_LANDED or n == 0 or not np.allclose(rec[n - 1, REC_T:REC_BETA + 1], e[:6], rtol=0,
                                                                            atol=1e-6):
@@ -252,9 +265,8 @@ class DynamicModel(ArcModel):
             rows.append(rec[:n].copy())
             cmd.append(np.full(n, ac))
         R = np.concatenate(rows)
+        # alpha_cmd[k] is the command over the step from point k to k + 1.
         ac_all = np.concatenate([np.concatenate(cmd) if cmd else np.zeros(0), [cmd[-1][-1] if cmd else 0.0]])
-        # rec rows hold the alpha used during the step that ends there; re-key to the step that starts there.
-        alpha_used = np.append(R[1:, REC_ALPHA], R[-1, REC_ALPHA])
-        q = np.append(R[1:, REC_Q], R[-1, REC_Q])
-        return dict(t=R[:, REC_T], V=R[:, REC_V], gamma=R[:, REC_GAMMA], m=R[:, REC_M], r=R[:, REC_R],
-                    beta=R[:, REC_BETA], alpha=alpha_used, alpha_cmd=ac_all, alpha_trim=alpha_used, q_alpha=alpha_used * q)
+        theta, gamma = R[:, REC_THETA], R[:, REC_GAMMA]
+        return dict(t=R[:, REC_T], V=R[:, REC_V], gamma=gamma, m=R[:, REC_M], r=R[:, REC_R], beta=R[:, REC_BETA],
+                    alpha=theta - gamma, alpha_cmd=ac_all, alpha_trim=theta - gamma, theta=theta)

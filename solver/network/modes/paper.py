@@ -19,7 +19,7 @@ class PaperModel(ArcModel):
     title = "paper: the paper's geometric arcs on an m x n grid, as published"
     settings = "grid"
     layers_field = "n"
-    saturated_controls = False   # re-simulation holds alpha exactly as the network used it
+    flown = "alpha"   # re-simulation holds alpha exactly as the network used it
     interactive = {"grid": dict(m=600, n=60, K=60)}
 
     def __init__(self, problem: Problem):

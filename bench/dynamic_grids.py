@@ -53,7 +53,7 @@ def run_case(settings: dict, repeats: int) -> dict:
     solve(prob)   # loads the Numba cache
     times, sol = timed(lambda: solve(prob), repeats)
     s, d = sol.summary, prob.dynamic
-    return dict(layers=d.layers, spacing=d.altitude_spacing, gamma_bins=d.gamma_bins, speed_bin=d.speed_bin,
+    return dict(layers=d.layers, spacing=d.altitude_spacing, gamma_bins=d.gamma_bins, speed_bin=prob.speed_bin,
                 controls=d.n_controls, dt_max=d.dt_max, dt_max_high=d.dt_max_high, status=sol.status,
                 refined=bool(s["refined"]), dV_pct=100 * s["dV_rel"], dgamma_deg=s["dgamma_deg"],
                 t_f=s["final_time_s"], margin_kg=s["stage2_propellant_left_kg"], arcs=s["arcs_evaluated"],

@@ -7,7 +7,7 @@ import pytest
 
 from solver import default_problem, solve
 from solver.network.modes.kernels_dynamic import ARC_LANDED, fly_arc
-from solver.network.layout import S_BETA, S_GAMMA, S_M, S_R, S_T, S_V
+from solver.network.layout import NS, S_BETA, S_GAMMA, S_M, S_R, S_T, S_THETA, S_V
 from solver.network.modes.dynamic import DynamicModel
 
 DEG = math.pi / 180
@@ -28,7 +28,7 @@ def brute_force(prob):
     first = model.first_layer().state[0]
     finals, costs = [], []
     for seq in itertools.product(range(model.controls.size), repeat=DynamicModel.layers(prob) - 1):
-        s = (first[S_T], first[S_V], first[S_GAMMA], first[S_M], first[S_R], first[S_BETA])
+        s = (first[S_T], first[S_V], first[S_GAMMA], first[S_M], first[S_R], first[S_BETA], first[S_THETA])
         p = model.first_layer().p[:1]
         ok = True
         for j, c in enumerate(seq, start=1):
@@ -36,9 +36,9 @@ def brute_force(prob):
             if res[0] != ARC_LANDED:
                 ok = False
                 break
-            s = res[1:7]
-            row = np.zeros((1, 12))
-            row[0, :6] = s
+            s = res[1:8]
+            row = np.zeros((1, NS))
+            row[0, :6] = s[:6]
             p = model.arc_key(p, row, np.array([True]), 1)
         if ok:
             finals.append(s)
@@ -57,8 +57,8 @@ def test_sweep_equals_brute_force(layers, controls):
     assert top.sum() == distinct
     # The same goal rule over the brute-force set picks the same flight.
     from solver.network.sweep import Layer
-    lay = Layer(p=costs, parent=np.zeros(costs.size, np.int64), state=np.zeros((costs.size, 12)))
-    lay.state[:, :6] = finals
+    lay = Layer(p=costs, parent=np.zeros(costs.size, np.int64), state=np.zeros((costs.size, NS)))
+    lay.state[:, :6] = finals[:, :6]
     key = model.goal_key(lay, np.ones(costs.size, bool))
     best = finals[np.argmin(key)]
     assert sol.trajectory["t"][-1] == pytest.approx(best[0], abs=1e-9)
@@ -85,6 +85,22 @@ def test_default_reaches_target(default_dynamic):
     assert s["max_q_alpha"] <= sol.problem.constraints.q_alpha_max * (1 + 1e-9)
     assert np.all(np.abs(sol.trajectory["alpha"]) <= sol.problem.constraints.alpha_max + 1e-12)
     assert s["stage2_propellant_left_kg"] > 0
+
+
+def test_default_pitch_rate_holds_everywhere(default_dynamic, tmp_path):
+    """|d theta/dt| <= 2 deg/s between every pair of points of the trajectory CSV (every RK4 step of every arc)."""
+    path = default_dynamic.to_csv(tmp_path / "t.csv")
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    t, theta = data["t_s"], data["theta_rad"]
+    dt = np.diff(t)
+    rate = np.abs(np.diff(theta)[dt > 0] / dt[dt > 0])
+    lim = default_dynamic.problem.constraints.pitch_rate_max
+    assert lim == pytest.approx(2 * DEG)
+    assert rate.max() <= lim * (1 + 1e-9)
+    assert np.all(np.abs(np.diff(theta)[dt == 0]) < 1e-12)   # no jump at an instant (staging)
+    assert default_dynamic.summary["max_pitch_rate_deg_s"] <= 2.0 * (1 + 1e-9)
+    # theta = gamma + alpha at every point
+    assert np.allclose(data["theta_rad"], data["gamma_rad"] + data["alpha_rad"], atol=1e-12)
 
 
 def test_default_flies(default_dynamic):

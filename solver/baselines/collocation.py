@@ -5,11 +5,17 @@ to eqs 1-5, |q alpha| <= (q alpha)_max and |alpha| <= alpha_max, in two phases:
   phase 1, stage 1 burning, t in [t0, t1] (fixed duration);
   the stage-1 inert mass is dropped at t1;
   phase 2, stage 2 burning, t in [t1, t_f], t_f <= t2 (no coast).
-Each phase is split into intervals with a piecewise-constant alpha and Legendre-Gauss-Radau collocation of
-the states (degree 3). The atmosphere and aero tables are smooth CasADi B-spline interpolants sampled
-from solver.physics (U.S. 1976 closed form below 86 km, the table above) and from problem.aero. The
-optimum's alpha history is re-flown with solver.simulate.fly(PiecewiseAlpha(..., saturated=False)), which
-holds the same piecewise-constant alpha, with the exact (non-smoothed) model.
+Each phase is split into intervals with Legendre-Gauss-Radau collocation of the states (degree 3). The
+control depends on the pitch-rate limit (problem.constraints.pitch_rate_max):
+- a limit (the default, 2 deg/s): the pitch attitude theta is a sixth state, continuous across intervals and
+  staging, starting at gamma0 (alpha = 0 at lift-off, as the network's dynamic mode); its rate is constant
+  on each interval and bounded by the limit, so theta is piecewise linear in time. alpha = theta - gamma
+  enters the dynamics, and |alpha| <= alpha_max and |q alpha| <= (q alpha)_max are path constraints at the
+  collocation points. The optimum is re-flown with PiecewiseAttitude(knots, theta), the same attitude.
+- no limit (None): alpha is constant on each interval (theta jumps at the interval ends), re-flown with
+  PiecewiseAlpha(knots, alpha, saturated=False).
+The atmosphere and aero tables are smooth CasADi B-spline interpolants sampled from solver.physics (U.S. 1976
+closed form below 86 km, the table above) and from problem.aero; the re-flight uses the exact model.
 """
 from __future__ import annotations
 
@@ -22,7 +28,7 @@ import numpy as np
 from ..model.params import pack
 from ..model.physics import atmosphere_v
 from ..model.problem import Problem
-from ..model.simulate import PiecewiseAlpha, ProgramAlpha, fly
+from ..model.simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, fly
 from .common import initial_state, resimulate_baseline, terminal_summary, trajectory_from_states
 
 DEGREE = 3                   # collocation points per interval (Radau)
@@ -39,8 +45,15 @@ MACH_TOP = 60.0              # aero table extended (clamped values) to this Mach
 H_LO_M, H_HI_M = -1000.0, 400000.0   # altitude bounds of the NLP (inside the interpolant's grid)
 V_LO_M_S, V_HI_M_S = 50.0, 12000.0
 SCALE = np.array([1e3, 1.0, 1e4, 1e5, 0.1])   # state scales: V m/s, gamma rad, m kg, h m, beta rad
+THETA_LO, THETA_HI = -math.pi / 2, math.pi   # rad, bounds of the attitude state (loose: alpha and gamma bind first)
+RATE_SCALE = 0.01            # rad/s, scale of the attitude-rate control
+JUMP_TOL_RAD = 1e-9          # an attitude change larger than this at one instant is a jump (infinite rate)
 IPOPT_OPTIONS = {"ipopt.max_iter": 1000, "ipopt.max_cpu_time": 120.0, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6,
                  "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+# The exact-aero polish is non-smooth (bilinear table kinks): its dual infeasibility can stall just above tol
+# with t_f converged to 1e-10 s, so it stops after 5 (not IPOPT's 15) iterations at the acceptable level.
+POLISH_IPOPT_OPTIONS = {"ipopt.acceptable_iter": 5}
+NETWORK_CONTINUATION = (1.0,)   # a network guess already meets the limits: no continuation
 
 
 @dataclass
@@ -71,11 +84,14 @@ class CollocationResult:
     summary: dict                 #: terminal_summary of the collocation trajectory, plus fields below
     trajectory: dict              #: collocation states at every mesh and collocation point
     knots: np.ndarray             #: interval boundaries (s)
-    alpha: np.ndarray             #: alpha per interval (rad)
+    alpha: np.ndarray             #: rad: per interval (formulation "alpha"), or theta - gamma at the knots ("attitude")
     resim: dict                   #: same-time divergence against solver.simulate.fly (Solution.resim keys)
     reflight: dict                #: the alpha history re-flown to t_f with the exact model (terminal_summary)
     reflight_trajectory: dict
     model_check: dict = field(default_factory=dict)   #: "smooth" / "exact": interpolant vs exact model errors
+    formulation: str = "alpha"    #: "attitude" (theta state, rate-limited) or "alpha" (piecewise-constant alpha)
+    theta: np.ndarray | None = None       #: rad, attitude at the knots (linear between them); "attitude" only
+    pitch_rate: np.ndarray | None = None  #: rad/s, d theta/dt per interval; "attitude" only
 
 
 # ---------------------------------------------------------------------------------------------
@@ -171,7 +187,11 @@ def _radau():
 
 
 class _NLP:
-    """Two-phase Radau collocation built once; solved for several q*alpha limits and initial guesses."""
+    """Two-phase Radau collocation built once; solved for several q*alpha limits and initial guesses.
+
+    X[ph] holds the scaled states at every mesh and collocation point of phase ph (V, gamma, m, h, beta, and
+    theta in the attitude formulation); U[ph] the control per interval: alpha (rad) or d theta/dt / RATE_SCALE.
+    """
 
     def __init__(self, problem: Problem, n1: int, n2: int, aero_interp: str = AERO_SMOOTH):
         import casadi as ca
@@ -181,6 +201,10 @@ class _NLP:
         self.funcs, self.fq, self.model_check = build_model(problem, aero_interp)
         self.tau, C, D = _radau()
         v, mi, c = problem.vehicle, problem.mission, problem.constraints
+        self.rate_max = c.pitch_rate_max
+        self.attitude = self.rate_max is not None
+        self.formulation = "attitude" if self.attitude else "alpha"
+        nx = 6 if self.attitude else 5
         self.t0 = mi.t0
         self.t1 = mi.t0 + v.t1
         self.t2 = mi.t0 + v.t2
@@ -192,47 +216,67 @@ class _NLP:
         opti.subject_to(opti.bounded(self.t1 + 1.0, self.tf, self.t2))
         lo = np.array([V_LO_M_S, -math.pi / 2, 0.0, H_LO_M, -1.0]) / SCALE
         hi = np.array([V_HI_M_S, math.pi / 2 + 0.3, 2 * v.liftoff_mass, H_HI_M, 10.0]) / SCALE
-        self.X, self.U = [], []     # per phase: X (5, n*(d+1)+1), U (n,)
+        if self.attitude:
+            lo, hi = np.append(lo, THETA_LO), np.append(hi, THETA_HI)
+        self.X, self.U = [], []     # per phase: X (nx, n*(d+1)+1), U (n,)
         y0 = initial_state(problem) / SCALE
         y0[3] = mi.h0 / SCALE[3]
+        if self.attitude:
+            y0 = np.append(y0, mi.gamma0)   # alpha = 0 at lift-off
         x_prev_end = None
         for ph, n in ((1, n1), (2, n2)):
-            X = opti.variable(5, n * (DEGREE + 1) + 1)
+            X = opti.variable(nx, n * (DEGREE + 1) + 1)
             U = opti.variable(n)
             self.X.append(X)
             self.U.append(U)
-            for i in range(5):
+            for i in range(nx):
                 opti.subject_to(opti.bounded(lo[i], X[i, :], hi[i]))
-            opti.subject_to(opti.bounded(-c.alpha_max, U, c.alpha_max))
+            # The collocation points of every interval (its start is the previous interval's end, or the
+            # phase's start, already constrained there).
+            pts = [k * (DEGREE + 1) + j for k in range(n) for j in range(1, DEGREE + 1)]
+            if self.attitude:
+                opti.subject_to(opti.bounded(-self.rate_max / RATE_SCALE, U, self.rate_max / RATE_SCALE))
+                al = X[5, pts] - X[1, pts]
+                opti.subject_to(opti.bounded(-c.alpha_max, al, c.alpha_max))
+                qa = self.fq.map(len(pts))(X[:5, pts]) * al
+                opti.subject_to(opti.bounded(-1.0, qa / self.qa_lim, 1.0))
+            else:
+                opti.subject_to(opti.bounded(-c.alpha_max, U, c.alpha_max))
             if ph == 1:
                 opti.subject_to(X[:, 0] == y0)
                 dur = self.t1 - self.t0
             else:
-                drop = np.zeros(5)
+                drop = np.zeros(nx)
                 drop[2] = v.stages[0].inert_mass / SCALE[2]
-                opti.subject_to(X[:, 0] == x_prev_end - drop)
+                opti.subject_to(X[:, 0] == x_prev_end - drop)   # theta (and alpha) continuous across staging
                 dur = self.tf - self.t1
             hk = dur / n
-            f = self.funcs[ph]
-            for k in range(n):
-                base = k * (DEGREE + 1)
-                Xk = [X[:, base + j] for j in range(DEGREE + 1)]
-                for j in range(1, DEGREE + 1):
-                    xp = sum(C[r_, j] * Xk[r_] for r_ in range(DEGREE + 1))
-                    opti.subject_to(xp == hk * f(Xk[j], U[k]))
-                x_end = sum(D[r_] * Xk[r_] for r_ in range(DEGREE + 1))
-                nxt = X[:, base + DEGREE + 1]
-                opti.subject_to(nxt == x_end)
+            # Vectorised over the intervals: cols[r] are the columns of point r of every interval (r = 0 its
+            # start, r = DEGREE its end, r = DEGREE + 1 the next interval's start).
+            cols = [[k * (DEGREE + 1) + r_ for k in range(n)] for r_ in range(DEGREE + 2)]
+            fmap = self.funcs[ph].map(n)
+            Ut = U.T
+            for j in range(1, DEGREE + 1):
+                xp = sum(C[r_, j] * X[:, cols[r_]] for r_ in range(DEGREE + 1))
+                Xj = X[:, cols[j]]
+                if self.attitude:
+                    rhs = ca.vertcat(fmap(Xj[:5, :], Xj[5, :] - Xj[1, :]), Ut * RATE_SCALE)
+                else:
+                    rhs = fmap(Xj, Ut)
+                opti.subject_to(xp == hk * rhs)
+            x_end = sum(D[r_] * X[:, cols[r_]] for r_ in range(DEGREE + 1))
+            opti.subject_to(X[:, cols[DEGREE + 1]] == x_end)
+            if not self.attitude:
+                qmap = self.fq.map(n)
                 for j in range(DEGREE + 1):   # the interval's start and its Radau points (the last is its end)
-                    qa = self.fq(Xk[j]) * U[k]
-                    opti.subject_to(opti.bounded(-1.0, qa / self.qa_lim, 1.0))
+                    opti.subject_to(opti.bounded(-1.0, qmap(X[:, cols[j]]) * Ut / self.qa_lim, 1.0))
             x_prev_end = X[:, -1]
         xf = self.X[1][:, -1]
         opti.subject_to(xf[3] == problem.target_altitude / SCALE[3])
         opti.subject_to(xf[0] == mi.v_f / SCALE[0])
         opti.subject_to(xf[1] == mi.gamma_f / SCALE[1])
         opti.minimize((self.tf - self.t1) / 100.0)
-        opti.solver("ipopt", dict(IPOPT_OPTIONS))
+        opti.solver("ipopt", dict(IPOPT_OPTIONS, **(POLISH_IPOPT_OPTIONS if aero_interp == AERO_EXACT else {})))
 
     # ---- times of every column of X in each phase
     def times(self, tf: float):
@@ -275,14 +319,24 @@ class _NLP:
 # ---------------------------------------------------------------------------------------------
 # Initial guesses
 
-def _guess_from_flight(nlp: _NLP, t_fl, y_fl, alpha_fl, tf: float) -> dict:
-    """Interpolate a forward flight (t, y rows V gamma m r beta, alpha) onto the mesh."""
-    R0 = nlp.problem.mission.R0
+def _guess_from_flight(nlp: _NLP, t_fl, y_fl, alpha_fl, tf: float, theta_fl=None) -> dict:
+    """Interpolate a forward flight (t, y rows V gamma m r beta, alpha; optionally theta) onto the mesh.
+
+    The mass is set from the constant mass flows (it is known exactly). In the attitude formulation the
+    guess's theta tracks the flight's gamma + alpha (or theta_fl) within the pitch-rate limit.
+    """
+    prob = nlp.problem
+    R0 = prob.mission.R0
+    v = prob.vehicle
+    s1, s2 = v.stages
     ts = nlp.times(tf)
-    t_fl = np.asarray(t_fl)
+    t_fl = np.asarray(t_fl, float)
     y = np.asarray(y_fl, float).copy()
     y[:, 3] -= R0
+    alpha_fl = np.asarray(alpha_fl, float)
+    th_fl = y[:, 1] + alpha_fl if theta_fl is None else np.asarray(theta_fl, float)
     X, U = [], []
+    theta0 = prob.mission.gamma0
     for ph, t in enumerate(ts):
         # Phase 2 is time-stretched so the flight's end maps to tf.
         if ph == 1 and t_fl[-1] > nlp.t1:
@@ -290,17 +344,34 @@ def _guess_from_flight(nlp: _NLP, t_fl, y_fl, alpha_fl, tf: float) -> dict:
         else:
             tq = t
         sel = (t_fl <= nlp.t1 + 1e-9) if ph == 0 else (t_fl >= nlp.t1 - 1e-9)
-        tt, yy, aa = t_fl[sel], y[sel], np.asarray(alpha_fl)[sel]
+        tt, yy, aa, th = t_fl[sel], y[sel], alpha_fl[sel], th_fl[sel]
         if tt.size < 2:
-            tt, yy, aa = t_fl, y, np.asarray(alpha_fl)
+            tt, yy, aa, th = t_fl, y, alpha_fl, th_fl
         Xi = np.vstack([np.interp(tq, tt, yy[:, i]) for i in range(5)]) / SCALE[:, None]
-        if ph == 1:   # the mass is known exactly: constant mass flow after the drop
-            s2 = nlp.problem.vehicle.stages[1]
-            m1 = X[0][2, -1] * SCALE[2] - nlp.problem.vehicle.stages[0].inert_mass
+        if ph == 0:
+            Xi[2] = (v.liftoff_mass - s1.mass_flow * (t - nlp.t0)) / SCALE[2]
+        else:
+            m1 = v.liftoff_mass - s1.mass_flow * (nlp.t1 - nlp.t0) - s1.inert_mass
             Xi[2] = (m1 - s2.mass_flow * (t - nlp.t1)) / SCALE[2]
         n = nlp.n[ph]
-        tk_q = tq[: n * (DEGREE + 1)].reshape(n, DEGREE + 1)[:, 0]
-        U.append(np.interp(tk_q, tt, aa))
+        starts = np.arange(n) * (DEGREE + 1)
+        if nlp.attitude:
+            # Rate-limited tracking of the flight's attitude, knot to knot; theta linear inside an interval.
+            edges = np.append(t[starts], t[-1])
+            target = np.interp(np.append(tq[starts], tq[-1]), tt, th)
+            rate = np.empty(n)
+            th_k = np.empty(n + 1)
+            th_k[0] = theta0
+            for k in range(n):
+                dt = edges[k + 1] - edges[k]
+                rate[k] = np.clip((target[k + 1] - th_k[k]) / dt, -nlp.rate_max, nlp.rate_max)
+                th_k[k + 1] = th_k[k] + rate[k] * dt
+            k_of = np.minimum(np.arange(t.size) // (DEGREE + 1), n - 1)
+            Xi = np.vstack([Xi, th_k[k_of] + rate[k_of] * (t - edges[k_of])])
+            theta0 = th_k[-1]
+            U.append(rate / RATE_SCALE)
+        else:
+            U.append(np.interp(tq[starts], tt, aa))
         X.append(Xi)
     return dict(tf=tf, X=X, U=U)
 
@@ -331,19 +402,56 @@ def guess_program(nlp: _NLP, alpha_program: dict | None = None) -> dict:
     return _guess_from_flight(nlp, fl.t, fl.y, fl.alpha, tf)
 
 
+NETWORK_COLUMNS = ("t", "V", "gamma", "m", "h", "beta")   # a network trajectory's columns the guess needs
+
+
+def guess_network(nlp: _NLP, network) -> dict:
+    """The network's trajectory (a solver.network Solution, or its `trajectory` dict: t, V, gamma, m, h, beta,
+    alpha and/or theta, SI) interpolated onto the mesh, t_f from its last point."""
+    traj = getattr(network, "trajectory", network)
+    if not isinstance(traj, dict):
+        raise ValueError(f"network guess: expected a Solution or a trajectory dict, got {type(network).__name__}")
+    missing = [k for k in NETWORK_COLUMNS if k not in traj] + ([] if "alpha" in traj or "theta" in traj else
+                                                                ["alpha or theta"])
+    if missing:
+        raise ValueError(f"network guess: the trajectory lacks column(s) {', '.join(missing)}")
+    t = np.asarray(traj["t"], float)
+    if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ValueError(f"network guess: the trajectory's t must be finite and non-decreasing with >= 2 points "
+                         f"(got {t.size} points)")
+    gam = np.asarray(traj["gamma"], float)
+    theta = np.asarray(traj["theta"], float) if "theta" in traj else None
+    alpha = np.asarray(traj["alpha"], float) if "alpha" in traj else theta - gam
+    y = np.column_stack([traj["V"], gam, traj["m"], np.asarray(traj["h"], float) + nlp.problem.mission.R0,
+                         traj["beta"]])
+    # Keep t_f inside the NLP's box (a trajectory past burnout, as the paper mode's, is clipped).
+    tf = float(min(max(t[-1], nlp.t1 + 20.0), nlp.t2))
+    return _guess_from_flight(nlp, t, y, alpha, tf, theta_fl=theta)
+
+
 # ---------------------------------------------------------------------------------------------
 # The public call
 
 def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAULT, guesses=("linear", "program"),
                       ga_program: dict | None = None, continuation=CONTINUATION, polish: bool = True,
-                      verbose: bool = False, stop_at_first: bool = False) -> CollocationResult:
+                      verbose: bool = False, stop_at_first: bool = False, network=None,
+                      network_continuation=NETWORK_CONTINUATION) -> CollocationResult:
     """Solve the two-phase minimum-time ascent from each initial guess by q*alpha continuation.
 
-    guesses: names among "linear" (crude), "program" (the problem's eq 9 program flown forward) and "ga"
-    (the eq 9 program `ga_program` flown forward). Each guess goes through the continuation on the smooth
-    model, then (polish=True) one solve with the exact bilinear aero tables. The reported optimum is the
-    converged run with the smallest t_f; every run's status is kept in `runs`.
+    guesses: names among "linear" (crude), "program" (the problem's eq 9 program flown forward), "ga"
+    (the eq 9 program `ga_program` flown forward) and "network" (the trajectory of `network`: a network
+    Solution or its trajectory dict; the caller solves the network, since the baselines do not import it).
+    Each guess goes through the continuation (`network_continuation` for the network guess) on the smooth
+    model, then (polish=True) one solve with the exact bilinear aero tables. The reported optimum is the converged run with the smallest t_f; every
+    run's status is kept in `runs`.
     """
+    unknown = [g for g in guesses if g not in ("linear", "program", "ga", "network")]
+    if unknown:
+        raise ValueError(f"unknown initial guess {unknown[0]!r} (choose from linear, program, ga, network)")
+    if "network" in guesses and network is None:
+        raise ValueError("the 'network' initial guess needs network= (a network Solution or its trajectory dict)")
+    if not guesses:
+        raise ValueError("guesses: name at least one initial guess")
     t_all = time.perf_counter()
     nlp = _NLP(problem, n1, n2, AERO_SMOOTH)
     exact = _NLP(problem, n1, n2, AERO_EXACT) if polish else None
@@ -360,13 +468,13 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
                 continue
             guess = guess_program(nlp, ga_program)
         else:
-            raise ValueError(f"unknown initial guess {g!r}")
+            guess = guess_network(nlp, network)
         stages, vals = [], None
         ok = False
         status = "not run"
         wall = 0.0
         iters = 0
-        steps = [(fac, nlp) for fac in continuation]
+        steps = [(fac, nlp) for fac in (network_continuation if g == "network" else continuation)]
         if exact is not None:
             steps.append((1.0, exact))
         for fac, prog in steps:
@@ -383,6 +491,8 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
                                    status=status, t_f=vals["tf"], wall_time_s=wall, iterations=iters, solution=vals))
         if stop_at_first and runs[-1].success:
             break
+    if not runs:
+        raise ValueError("no initial guess could be built (the 'ga' guess needs ga_program=)")
     ok_runs = [r for r in runs if r.success] or runs
     t_best = min(r.t_f for r in ok_runs)
     best = next(r for r in ok_runs if r.t_f <= t_best + TIE_S)   # ties: the earliest guess (the crude one first)
@@ -397,37 +507,66 @@ def _finish(nlp: _NLP, best: CollocationRun, runs: list, t_build: float, t_total
     tf = vals["tf"]
     ts = nlp.times(tf)
     R0 = prob.mission.R0
-    # Every point, phase 1 then phase 2 (t1 appears twice: before and after the drop).
-    t_all, y_all, a_all = [], [], []
-    knots, alpha = [], []
+    # Every point, phase 1 then phase 2 (t1 appears twice: before and after the drop; so does every interval
+    # end, as the next interval's start).
+    t_all, y_all, a_all, th_all = [], [], [], []
+    knots, ctrl, th_knots = [], [], []
     for ph in range(2):
-        X = vals["X"][ph] * SCALE[:, None]
+        X = np.asarray(vals["X"][ph])
         U = vals["U"][ph]
         n = nlp.n[ph]
-        idx = np.minimum(np.arange(X.shape[1]) // (DEGREE + 1), n - 1)
-        t_all.append(ts[ph])
-        y = X.T.copy()
+        starts = np.arange(n) * (DEGREE + 1)
+        y = (X[:5] * SCALE[:, None]).T.copy()
         y[:, 3] += R0
+        t_all.append(ts[ph])
         y_all.append(y)
-        a_all.append(U[idx])
-        knots.append(ts[ph][: n * (DEGREE + 1)].reshape(n, DEGREE + 1)[:, 0])
-        alpha.append(U)
+        if nlp.attitude:
+            th = X[5]
+            th_all.append(th)
+            a_all.append(th - y[:, 1])
+            th_knots.append(th[starts])
+            ctrl.append(U * RATE_SCALE)
+        else:
+            idx = np.minimum(np.arange(X.shape[1]) // (DEGREE + 1), n - 1)
+            a_all.append(U[idx])
+            ctrl.append(U)
+        knots.append(ts[ph][starts])
     knots = np.append(np.concatenate(knots), tf)
-    alpha = np.concatenate(alpha)
+    ctrl = np.concatenate(ctrl)
     t = np.concatenate(t_all)
     y = np.concatenate(y_all)
     a = np.concatenate(a_all)
-    traj = trajectory_from_states(prob, t, y, a)
+    if nlp.attitude:
+        theta_all = np.concatenate(th_all)
+        theta_knots = np.append(np.concatenate(th_knots), theta_all[-1])
+        gamma_knots = np.interp(knots, t, y[:, 1])   # gamma is continuous: duplicates at a time agree
+        alpha_out, rates = theta_knots - gamma_knots, ctrl
+        traj = trajectory_from_states(prob, t, y, a, theta=theta_all)
+        ctl = PiecewiseAttitude(knots, theta_knots)
+        max_rate = float(np.max(np.abs(rates)))
+        jump = 0.0
+    else:
+        theta_knots = rates = None
+        alpha_out = ctrl
+        traj = trajectory_from_states(prob, t, y, a)
+        ctl = PiecewiseAlpha(knots, ctrl, saturated=False)
+        # theta_dot (pitch_rate) skips the zero-length steps, where piecewise-constant alpha makes theta jump.
+        same = np.diff(t) == 0
+        jump = float(np.max(np.abs(np.diff(traj["theta"])[same]), initial=0.0))
+        max_rate = math.inf if jump > JUMP_TOL_RAD else float(np.max(np.abs(traj["theta_dot"])))
     summ = terminal_summary(prob, traj)
     wall = t_build + best.wall_time_s
+    lim = prob.constraints.pitch_rate_max
     summ.update(status=best.status, success=best.success, guess=best.guess, wall_time_s=wall, build_time_s=t_build,
                 total_wall_time_s=t_total,
                 iterations=best.iterations, iterations_all_runs=sum(r.iterations for r in runs), n_intervals=list(nlp.n), degree=DEGREE,
-                q_alpha_max_on_mesh=float(np.max(np.abs(traj["q_alpha"]))))
+                q_alpha_max_on_mesh=float(np.max(np.abs(traj["q_alpha"]))), formulation=nlp.formulation,
+                max_pitch_rate_deg_s=math.degrees(max_rate),
+                pitch_rate_limit_deg_s=math.degrees(lim) if lim is not None else math.nan,
+                max_attitude_jump_deg=math.degrees(jump))
     # Re-simulation with the exact model: same-time divergence at the interval boundaries, and the
     # re-flown trajectory's own terminal state at t_f. (Flying on to an h_f event is ill-posed here: gamma_f = 0
     # makes h_f the apex, so a re-flight a few metres low never crosses it.)
-    ctl = PiecewiseAlpha(knots, alpha, saturated=False)
     n1 = nlp.n[0]
     b1 = np.arange(0, n1 * (DEGREE + 1) + 1, DEGREE + 1)          # phase-1 boundaries incl. its end (pre-drop)
     b2 = np.arange(DEGREE + 1, nlp.n[1] * (DEGREE + 1) + 1, DEGREE + 1)   # phase-2 boundaries after t1
@@ -436,6 +575,7 @@ def _finish(nlp: _NLP, best: CollocationRun, runs: list, t_build: float, t_total
     P, tab = pack(prob)
     resim, refl, refl_traj = resimulate_baseline(prob, t_ref, y_ref, ctl, tf, P=P, tab=tab)
     return CollocationResult(status=best.status, success=best.success, guess=best.guess, t_f=tf, wall_time_s=wall,
-                             total_wall_time_s=t_total, build_time_s=t_build, iterations=best.iterations, n_intervals=tuple(nlp.n), runs=runs, summary=summ,
-                             trajectory=traj, knots=knots, alpha=alpha, resim=resim, reflight=refl,
-                             reflight_trajectory=refl_traj, model_check=check)
+                             total_wall_time_s=t_total, build_time_s=t_build, iterations=best.iterations,
+                             n_intervals=tuple(nlp.n), runs=runs, summary=summ, trajectory=traj, knots=knots,
+                             alpha=alpha_out, resim=resim, reflight=refl, reflight_trajectory=refl_traj,
+                             model_check=check, formulation=nlp.formulation, theta=theta_knots, pitch_rate=rates)

@@ -27,15 +27,19 @@ def within_target(problem: Problem, h: float, V: float, gamma: float) -> bool:
                 and abs(gamma - mi.gamma_f) <= tol_g)
 
 
-def trajectory_from_states(problem: Problem, t, y, alpha) -> dict:
-    """The reported columns (as in solver.solution.TRAJECTORY_COLUMNS) from t, y = (V, gamma, m, r, beta), alpha."""
+def trajectory_from_states(problem: Problem, t, y, alpha, theta=None) -> dict:
+    """The reported columns (as in solver.model.trajectory.TRAJECTORY_COLUMNS) from t, y = (V, gamma, m, r, beta),
+    alpha and optionally the attitude theta (default gamma + alpha); theta_dot is pitch_rate(t, theta)."""
     y = np.asarray(y, float)
-    return build_trajectory(problem, dict(t=np.asarray(t, float), V=y[:, 0], gamma=y[:, 1], m=y[:, 2], r=y[:, 3],
-                                          beta=y[:, 4], alpha=np.asarray(alpha, float)))
+    wp = dict(t=np.asarray(t, float), V=y[:, 0], gamma=y[:, 1], m=y[:, 2], r=y[:, 3], beta=y[:, 4],
+              alpha=np.asarray(alpha, float))
+    if theta is not None:
+        wp["theta"] = np.asarray(theta, float)
+    return build_trajectory(problem, wp)
 
 
 def terminal_summary(problem: Problem, traj: dict) -> dict:
-    """Flight time, final mass, terminal errors, max q, max |q alpha|, propellant left and margin."""
+    """Flight time, final mass, terminal errors, max q, max |q alpha|, max |d theta/dt|, propellant left and margin."""
     mi = problem.mission
     t_f, m_f, V_f, g_f, h_f = (float(traj[k][-1]) for k in ("t", "m", "V", "gamma", "h"))
     left = stage2_propellant_left(problem, pack(problem)[0], t_f, m_f)
@@ -50,7 +54,11 @@ def terminal_summary(problem: Problem, traj: dict) -> dict:
                 max_abs_alpha_deg=float(np.degrees(np.max(np.abs(traj["alpha"])))),
                 stage2_propellant_left_kg=left, within_tolerance=within,
                 propellant_margin_kg=left if within else None,
-                downrange_m=float(traj["downrange"][-1]))
+                downrange_m=float(traj["downrange"][-1]),
+                max_pitch_rate_deg_s=math.degrees(float(np.max(np.abs(traj["theta_dot"])))) if "theta_dot" in traj
+                else math.nan,
+                pitch_rate_limit_deg_s=math.degrees(lim) if (lim := problem.constraints.pitch_rate_max) is not None
+                else math.nan)
 
 
 def safe_t_eval(te, control, P, t_start: float, t_end: float) -> np.ndarray:

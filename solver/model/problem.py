@@ -228,6 +228,9 @@ class Grid:
             raise ProblemError("grid.K", f"an integer in [1, {self.m}] (K <= grid.m)", self.K)
 
 
+SPEED_BIN_PER_V_F = 0.0058   # the dynamic mode's default speed bin, as a fraction of the orbital speed
+
+
 @dataclass(frozen=True)
 class DynamicSettings:
     """The `dynamic` mode's layers, arc model and label bins."""
@@ -238,11 +241,11 @@ class DynamicSettings:
     control_span: float | None = None   #: rad, the controls span [-span, +span], denser near 0; None: alpha_max
     alpha_bins: int = 1                 #: angle-of-attack bins in each (gamma, V) bin
     gamma_bins: int = 256               #: flight-path-angle bins, fine near 0 and 90 deg
-    speed_bin: float = 45.0             #: m/s, speed bin width
+    speed_bin: float | None = None      #: m/s, speed bin width; None: V_f * SPEED_BIN_PER_V_F (45 m/s at 7758 m/s)
     dt_max: float = 0.5                 #: s, largest RK4 step in the atmosphere
     dt_max_high: float = 2.0            #: s, largest RK4 step above high_altitude (smooth, drag-free flight)
     high_altitude: float = 100e3        #: m
-    max_labels: int = 60000             #: cap on labels kept per layer
+    max_labels: int = 400               #: labels a layer, at most: past that its bins widen until they fit
     vertical_rise: bool = False         #: hold the attitude (alpha = 0) until the alpha program's t0
     refine_arcs: int = 10               #: if no top label meets the tolerances, refine the last arcs' alpha (0: off)
 
@@ -300,6 +303,12 @@ class Problem:
         """rad, the dynamic mode's control span (constraints.alpha_max unless set)."""
         s = self.dynamic.control_span
         return self.constraints.alpha_max if s is None else s
+
+    @property
+    def speed_bin(self) -> float:
+        """m/s, the dynamic mode's speed bin width (a fixed fraction of V_f unless set)."""
+        s = self.dynamic.speed_bin
+        return self.mission.v_f * SPEED_BIN_PER_V_F if s is None else s
 
     @property
     def tolerances(self) -> tuple[float, float]:

@@ -14,6 +14,7 @@ from .envelope import envelope
 from .layout import COUNTER_NAMES
 from .modes import ArcModel, mode_of
 from .solution import Solution
+from .verdict import settle
 from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, stack_field, terminal_errors,
                     within_tolerance)
 
@@ -37,12 +38,14 @@ def _refine(model, states, mi, opt):
     return out if within_tolerance(ev, eg, opt.speed_tolerance, opt.gamma_tolerance)[0] else None
 
 
-def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
+def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True) -> Solution:
     """Solve the layered network of `problem` and re-simulate the result.
 
     on_layer(j, p_j, reached_j) is called after each layer j = 0..n-1 (a 4-argument callback also gets the
     layer's state rows, whose columns are in solver.layout). cancel is a threading.Event checked between
-    layers. Never raises for an unreachable goal: the status says what happened.
+    layers. Never raises for an unreachable goal: the status says what happened. With verdict (a mode
+    that supports it), a goal that misses the tolerances is settled (solver.network.verdict): a finer grid's
+    solution, or status `unreachable` with the evidence in Solution.verdict.
     """
     t0 = time.perf_counter()
     model = make_model(problem)
@@ -87,8 +90,10 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
         msg += f" (V off by {100 * summary['dV_rel']:.2f} %, gamma off by {summary['dgamma_deg']:.2f} deg)"
     resim = resimulate(problem, traj, model.flown) if opt.resimulate else {"status": "off"}
     top = layers[j]
-    verdict = dict(envelope=envelope(top.state, top.reached, mi.R0, mi.v_f, mi.gamma_f, opt.speed_tolerance,
-                                     opt.gamma_tolerance))
+    env = envelope(top.state, top.reached, mi.R0, mi.v_f, mi.gamma_f, opt.speed_tolerance, opt.gamma_tolerance)
+    env.update(layer=j, top_layer=j == n - 1)
+    env["inside"] = env["inside"] and j == n - 1
+    evidence = dict(envelope=env)
     labels, parent, pos = stack_field(layers, n)
     t_total = time.perf_counter() - t0
     summary.update(mode=opt.mode, solve_time_s=t_sweep, total_time_s=t_total, arcs_evaluated=cnt["evaluated"],
@@ -96,5 +101,9 @@ def solve(problem: Problem, on_layer=None, cancel=None) -> Solution:
                    labels_reached=int(np.isfinite(labels).sum()), layers_done=len(layers), goal_layer=j,
                    goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]),
                    refined=refined is not None, refinement=refined[1] if refined is not None else {})
-    return Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
-                    labels=labels, parent=parent, positions=pos, path=ids, verdict=verdict)
+    sol = Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
+                   labels=labels, parent=parent, positions=pos, path=ids, verdict=evidence)
+    if verdict and model.diagnosable and status in ("tolerance_not_met", "infeasible"):
+        sol = settle(problem, sol, lambda p: solve(p, verdict=False), model.settings, model.layers_field)
+        sol.summary.update(total_time_s=time.perf_counter() - t0, verdict_time_s=time.perf_counter() - t0 - t_total)
+    return sol

@@ -24,6 +24,7 @@ class ArcModel(abc.ABC):
     layers_field: ClassVar[str]         #: the field of `settings` that counts the altitude layers
     spacing_field: ClassVar[str] = "altitude_spacing"   #: the field of `settings` with their spacing law
     flown: ClassVar[str]                #: "alpha": alpha held between points; "attitude": theta linear between them
+    diagnosable: ClassVar[bool] = False  #: a missed goal is settled by solver.network.verdict (finer grid / unreachable)
     interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves
 
     def __init__(self, problem: Problem):

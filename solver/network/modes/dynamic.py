@@ -26,7 +26,8 @@ from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
                               REC_BETA, REC_GAMMA, REC_M, REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs,
                               fly_arc)
-SPEED_RANGE_M_S = 12000.0   # m/s, speeds above land in the last speed bin
+SPEED_RANGE_PER_V_F = 1.6   # speed bins cover 0 .. this times the orbital speed V_f
+COARSEN_STEP = 1.5          # a crowded layer's bins widen by this factor at a time
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
@@ -62,6 +63,7 @@ class DynamicModel(ArcModel):
     title = "dynamic: every arc is integrated flight (flyable, ours)"
     settings = "dynamic"
     layers_field = "layers"
+    diagnosable = True
     flown = "attitude"   # the pitch attitude is linear in time between trajectory points
     interactive = {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0)}
 
@@ -79,7 +81,9 @@ class DynamicModel(ArcModel):
         t = self.tab
         self.arc_tables = (fast_atmosphere(t), t.aero_alpha, t.aero_mach, t.aero_cl, t.aero_cd)
         self.n_gamma = d.gamma_bins
-        self.n_speed = int(math.ceil(SPEED_RANGE_M_S / d.speed_bin))
+        self.speed_bin = problem.speed_bin
+        # Speeds above the range share the last bin; no label of a sensible ascent gets there.
+        self.speed_range = SPEED_RANGE_PER_V_F * problem.mission.v_f
 
     def first_layer(self) -> Layer:
         mi = self.problem.mission
@@ -105,9 +109,6 @@ class DynamicModel(ArcModel):
         ok[landed] = self.can_reach_orbit_speed(cand[landed])
         key = self.arc_key(prev.p, cand, ok, nc)
         best = self.bin_winners(cand, ok, key)
-        cap = self.problem.dynamic.max_labels
-        if best.size > cap:
-            best = best[np.argsort(key[best], kind="stable")[:cap]]
         dup = int(np.sum(status == ARC_DUPLICATE))
         counters[C_EVALUATED] += na - dup
         counters[C_DUPLICATE] += dup
@@ -138,22 +139,42 @@ class DynamicModel(ArcModel):
         return ~(V + dv < mi.v_f * (1.0 - tol))
 
     def bin_winners(self, cand: np.ndarray, ok: np.ndarray, key: np.ndarray) -> np.ndarray:
-        """Arc indices of the smallest key in each (gamma, V) bin, ties to the lower index, ordered by bin."""
+        """Arc indices of the smallest key in each (gamma, V[, alpha]) bin, ties to the lower index, by bin.
+
+        A layer keeps at most max_labels labels: past that the bins widen (by COARSEN_STEP in gamma and V at
+        a time) until the winners fit, so a roomy problem keeps its coverage of the (gamma, V) plane at a
+        bounded cost rather than only the labels of one corner of it.
+        """
         arcs = np.flatnonzero(ok)
-        if arcs.size == 0:
-            return arcs
+        widen = 1.0
+        while arcs.size:
+            arcs = self._winners(cand, arcs, key, widen)
+            if arcs.size <= self.problem.dynamic.max_labels:
+                break
+            # The winners of wider bins are found among the narrower bins' winners (a bin's winner is the
+            # smallest key in it, and the narrower bins nearly nest in the wider ones).
+            widen *= COARSEN_STEP
+        return arcs
+
+    def _winners(self, cand: np.ndarray, arcs: np.ndarray, key: np.ndarray, widen: float) -> np.ndarray:
         d = self.problem.dynamic
-        bins = gamma_bins(cand[arcs, S_GAMMA], self.n_gamma) * self.n_speed + np.minimum(
-            (cand[arcs, S_V] / d.speed_bin).astype(np.int64), self.n_speed - 1)
+        g, V = cand[arcs, S_GAMMA], cand[arcs, S_V]
+        n_g = max(1, int(self.n_gamma / widen))
+        width = self.speed_bin * widen
+        n_v = int(math.ceil(self.speed_range / width))
+        bins = gamma_bins(g, n_g) * n_v + np.minimum((V / width).astype(np.int64), n_v - 1)
         if d.alpha_bins > 1:
             span = self.problem.constraints.alpha_max
-            a = np.clip((cand[arcs, S_THETA] - cand[arcs, S_GAMMA] + span) / (2 * span), 0.0, 1.0)
+            a = np.clip((cand[arcs, S_THETA] - g + span) / (2 * span), 0.0, 1.0)
             bins = bins * d.alpha_bins + np.minimum((a * d.alpha_bins).astype(np.int64), d.alpha_bins - 1)
         order = np.lexsort((arcs, key[arcs], bins))
         b = bins[order]
         first = np.ones(b.size, bool)
         first[1:] = b[1:] != b[:-1]
-        return arcs[order[first]]
+        won = arcs[order[first]]
+        if n_g == 1 and n_v == 1 and won.size > d.max_labels:   # one bin left: keep the smallest keys
+            won = np.sort(won[np.argsort(key[won], kind="stable")[:d.max_labels]])
+        return won
 
     def arc_key(self, p_prev: np.ndarray, cand: np.ndarray, ok: np.ndarray, nc: int) -> np.ndarray:
         """Label after each arc (see the module docstring); inf where the arc did not land."""

@@ -156,8 +156,9 @@ def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
                                                                         fa, aa, am, acl, acd)
         if worst > 1.0 + LIMIT_SLACK:
             return ARC_LIMIT, t, V, g, m, r, b, th, qa_max, a0, n, all_up, all_down
-        all_up = all_up and up
-        all_down = all_down and down
+        if dt > 0.0:   # a step back retraces the previous step's line, and its saturation
+            all_up = all_up and up
+            all_down = all_down and down
         t += dt
         if drop:
             t = t1
@@ -217,3 +218,23 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
             o[S_LIFT] = 0.0
             o[S_DRAG] = 0.0
             o[S_CTRL] = c
+
+
+@njit(**NUMBA_OPTS)
+def fly_path(start, commands, radii, P, fa, aa, am, acl, acd):
+    """Fly arcs k = 0..N-1 under commands[k] from start (t, V, gamma, m, r, beta, theta) up to radii[k].
+
+    Returns (status of the first arc that did not land or ARC_LANDED, arcs flown, end state as in start,
+    max |q alpha|).
+    """
+    rec = np.zeros((0, N_REC))
+    s = start.copy()
+    qa = 0.0
+    for k in range(commands.shape[0]):
+        res = fly_arc(s[0], s[1], s[2], s[3], s[4], s[5], s[6], commands[k], radii[k], P, fa, aa, am, acl, acd, rec)
+        if res[FA_STATUS] != ARC_LANDED:
+            return res[FA_STATUS], k, s, qa
+        s[0], s[1], s[2], s[3], s[4], s[5], s[6] = res[1], res[2], res[3], res[4], res[5], res[6], res[7]
+        if res[FA_QA_MAX] > qa:
+            qa = res[FA_QA_MAX]
+    return ARC_LANDED, commands.shape[0], s, qa

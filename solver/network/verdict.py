@@ -1,0 +1,150 @@
+"""A definite answer when no label meets the tolerances: a finer grid that does, or `unreachable` with evidence.
+
+The evidence comes from the network's global search, which a local optimiser cannot give:
+- the reachable envelope at the target altitude (solver.network.envelope) on the grid solved and on a
+  second, coarser grid: the target outside both means it is not a matter of resolution;
+- which limit binds: the problem re-solved on the coarser grid with each of q*alpha, alpha_max, the
+  pitch rate and the propellant relaxed in turn, by the smallest factor of a ladder that makes the target
+  reachable.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+from ..model.problem import Problem
+from .envelope import describe
+
+#: (name, label, factors tried, smallest first). A factor scales the limit (or both stages' propellant).
+RELAXATIONS = (
+    ("q_alpha_max", "q*alpha limit", (1.5, 2.0, 3.0)),
+    ("alpha_max", "alpha_max", (1.25, 1.5, 2.0)),
+    ("pitch_rate_max", "pitch-rate limit", (2.0, 4.0)),
+    ("propellant", "propellant (both stages)", (1.1, 1.25, 1.5)),
+)
+ALPHA_MAX_CAP_RAD = math.radians(60.0)   # a relaxed alpha_max stays inside the aero tables' span
+# The second grid against the one solved: layers, gamma bins, speed bin width, controls, label cap.
+COARSE_LAYERS, COARSE_BINS, COARSE_SPEED, COARSE_CONTROLS, COARSE_LABELS = 0.5, 0.375, 1.5, 0.5, 0.5
+FINE_LAYERS, FINE_BINS, FINE_SPEED, FINE_LABELS = 1.5, 2.0, 0.5, 2.0   # the grid tried when the target is inside
+
+
+def scaled_grid(problem: Problem, settings: str, layers: str, layer_f: float, bin_f: float, speed_f: float,
+                label_f: float = 1.0, control_f: float = 1.0) -> Problem:
+    """The problem on a grid scaled from its own (the dynamic settings' layers, bins, controls and label cap)."""
+    d = getattr(problem, settings)
+    kw = {layers: max(3, int(round(getattr(d, layers) * layer_f)))}
+    if hasattr(d, "gamma_bins"):
+        nc = max(3, int(round(d.n_controls * control_f)) | 1)   # odd: alpha = 0 stays a control
+        kw.update(gamma_bins=max(8, int(round(d.gamma_bins * bin_f))), speed_bin=problem.speed_bin * speed_f,
+                  max_labels=max(50, int(round(d.max_labels * label_f))), n_controls=nc)
+    return problem.replace(**{settings: kw})
+
+
+def relaxed(problem: Problem, name: str, f: float) -> Problem | None:
+    """The problem with one limit relaxed by factor f, or None when it has no such limit."""
+    c, v = problem.constraints, problem.vehicle
+    if name == "q_alpha_max":
+        return problem.replace(constraints=dict(q_alpha_max=c.q_alpha_max * f))
+    if name == "alpha_max":
+        return problem.replace(constraints=dict(alpha_max=min(c.alpha_max * f, ALPHA_MAX_CAP_RAD)))
+    if name == "pitch_rate_max":
+        return None if c.pitch_rate_max is None else problem.replace(constraints=dict(pitch_rate_max=c.pitch_rate_max * f))
+    stages = tuple(dataclasses.replace(s, propellant_mass=s.propellant_mass * f) for s in v.stages)
+    return problem.replace(vehicle=dataclasses.replace(v, stages=stages))
+
+
+def _quiet(problem: Problem) -> Problem:
+    """No re-simulation and no terminal refinement: the envelope is what the evidence needs."""
+    p = problem.replace(options=dict(resimulate=False))
+    return p.replace(dynamic=dict(refine_arcs=0)) if problem.options.mode == "dynamic" else p
+
+
+def reachable(sol) -> bool:
+    return sol.status == "optimal" or bool(sol.verdict.get("envelope", {}).get("inside"))
+
+
+def binding_limits(problem: Problem, solve_fn: Callable) -> list[dict]:
+    """Each limit's relaxation on `problem` (already the coarse grid): the smallest factor that reaches the target.
+
+    The largest factor is tried first; a limit whose largest relaxation does not reach the target is not
+    binding on its own (one solve). Otherwise the factors are tried from the smallest up.
+    """
+    out = []
+    for name, label, factors in RELAXATIONS:
+        if relaxed(problem, name, 1.0) is None:
+            out.append(dict(limit=name, label=label, binding=False, note="off"))
+            continue
+        top = solve_fn(_quiet(relaxed(problem, name, factors[-1])))
+        row = dict(limit=name, label=label, binding=False, tried=list(factors))
+        if reachable(top):
+            for f in factors:
+                sol = top if f == factors[-1] else solve_fn(_quiet(relaxed(problem, name, f)))
+                if reachable(sol):
+                    row.update(binding=True, factor=f, status=sol.status, value=_value(relaxed(problem, name, f), name))
+                    break
+        out.append(row)
+    return out
+
+
+def _value(problem: Problem, name: str) -> str:
+    c = problem.constraints
+    if name == "q_alpha_max":
+        return f"{c.q_alpha_max:.0f} Pa rad"
+    if name == "alpha_max":
+        return f"{math.degrees(c.alpha_max):.1f} deg"
+    if name == "pitch_rate_max":
+        return f"{math.degrees(c.pitch_rate_max):.2f} deg/s"
+    return " / ".join(f"{s.propellant_mass:.0f}" for s in problem.vehicle.stages) + " kg"
+
+
+def binding_text(rows: list[dict]) -> str:
+    named = [f"{r['label']} x{r['factor']:g} ({r['value']})" for r in rows if r.get("binding")]
+    if not named:
+        return "no single limit relaxed alone (up to x3 q*alpha, x2 alpha_max, x4 pitch rate, x1.5 propellant) reaches it"
+    return "reachable with " + "; or ".join(named)
+
+
+def settle(problem: Problem, sol, solve_fn: Callable, settings: str, layers: str):
+    """The final Solution for a solve whose goal missed the tolerances (status tolerance_not_met or infeasible).
+
+    Target inside the envelope: the finer grid's solution if it meets the tolerances, else sol with the
+    finer grid named. Target outside it: a second, coarser grid; outside there too, status `unreachable`
+    with both envelopes and the binding limits in sol.verdict.
+    """
+    env = sol.verdict["envelope"]
+    verdict = dict(sol.verdict)
+    if env["inside"]:
+        fine = scaled_grid(problem, settings, layers, FINE_LAYERS, FINE_BINS, FINE_SPEED, FINE_LABELS)
+        fsol = solve_fn(fine)
+        grid = _grid_text(fine, settings, layers)
+        if fsol.status == "optimal":
+            fv = dict(fsol.verdict, refined_from=_grid_text(problem, settings, layers))
+            return dataclasses.replace(fsol, verdict=fv, message=f"{fsol.message}; on a finer grid ({grid}): the "
+                                       f"documented grid's labels surrounded the target but none met the tolerances")
+        verdict["finer_grid"] = dict(grid=grid, status=fsol.status, envelope=fsol.verdict["envelope"])
+        msg = (f"{sol.message}. The target lies inside the reachable envelope but no label meets the tolerances, "
+               f"also on a finer grid ({grid}); refine the grid further")
+        return dataclasses.replace(sol, verdict=verdict, message=msg)
+    coarse = scaled_grid(problem, settings, layers, COARSE_LAYERS, COARSE_BINS, COARSE_SPEED, COARSE_LABELS,
+                         COARSE_CONTROLS)
+    csol = solve_fn(_quiet(coarse))
+    cenv = csol.verdict["envelope"]
+    verdict["second_grid"] = dict(grid=_grid_text(coarse, settings, layers), status=csol.status, envelope=cenv)
+    if reachable(csol):
+        msg = (f"{sol.message}. The coarser grid ({verdict['second_grid']['grid']}) reaches the target but this one "
+               f"does not: refine the grid")
+        return dataclasses.replace(sol, verdict=verdict, message=msg)
+    rows = binding_limits(coarse, solve_fn)
+    verdict["diagnosis"] = rows
+    verdict["binding"] = binding_text(rows)
+    msg = (f"unreachable: {describe(env)}; on a coarser grid too ({describe(cenv)}). {verdict['binding']}")
+    return dataclasses.replace(sol, status="unreachable", message=msg, verdict=verdict)
+
+
+def _grid_text(problem: Problem, settings: str, layers: str) -> str:
+    d = getattr(problem, settings)
+    if hasattr(d, "gamma_bins"):
+        return (f"{getattr(d, layers)} layers, {d.gamma_bins} gamma bins, {problem.speed_bin:.1f} m/s speed bins, "
+                f"{d.max_labels} labels a layer")
+    return f"{getattr(d, layers)} layers"

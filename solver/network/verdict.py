@@ -26,6 +26,8 @@ RELAXATIONS = (
 ALPHA_MAX_CAP_RAD = math.radians(60.0)   # a relaxed alpha_max stays inside the aero tables' span
 # The second grid against the one solved: layers, gamma bins, speed bin width, controls, label cap.
 COARSE_LAYERS, COARSE_BINS, COARSE_SPEED, COARSE_CONTROLS, COARSE_LABELS = 0.5, 0.375, 1.5, 0.5, 0.5
+# A second grid coarser than this tells little about reachability: the floors (or the grid solved, if smaller).
+MIN_LAYERS, MIN_GAMMA_BINS, MIN_CONTROLS = 30, 64, 7
 FINE_LAYERS, FINE_BINS, FINE_SPEED, FINE_LABELS = 1.5, 2.0, 0.5, 2.0   # the grid tried when the target is inside
 
 
@@ -33,11 +35,13 @@ def scaled_grid(problem: Problem, settings: str, layers: str, layer_f: float, bi
                 label_f: float = 1.0, control_f: float = 1.0) -> Problem:
     """The problem on a grid scaled from its own (the dynamic settings' layers, bins, controls and label cap)."""
     d = getattr(problem, settings)
-    kw = {layers: max(3, int(round(getattr(d, layers) * layer_f)))}
+    n = getattr(d, layers)
+    kw = {layers: max(min(n, MIN_LAYERS), int(round(n * layer_f)))}
     if hasattr(d, "gamma_bins"):
-        nc = max(3, int(round(d.n_controls * control_f)) | 1)   # odd: alpha = 0 stays a control
-        kw.update(gamma_bins=max(8, int(round(d.gamma_bins * bin_f))), speed_bin=problem.speed_bin * speed_f,
-                  max_labels=max(50, int(round(d.max_labels * label_f))), n_controls=nc)
+        nc = max(min(d.n_controls, MIN_CONTROLS), int(round(d.n_controls * control_f)) | 1)   # odd: alpha = 0 stays
+        nb = max(min(d.gamma_bins, MIN_GAMMA_BINS), int(round(d.gamma_bins * bin_f)))
+        kw.update(gamma_bins=nb, n_controls=nc, speed_bin=problem.speed_bin * speed_f,
+                  max_labels=max(50, int(round(d.max_labels * label_f))))
     return problem.replace(**{settings: kw})
 
 

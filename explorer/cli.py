@@ -51,7 +51,132 @@ def cmd_solve(args) -> int:
     if args.json:
         print(json.dumps({k: v for k, v in sol.to_json_dict().items() if k in ("status", "message", "summary", "resim")},
                          indent=1))
+    if args.polish:
+        polish(prob, sol, args.polish_mesh, args.out)
     return 0 if sol.status in ("optimal", "tolerance_not_met") else 1
+
+
+def _mesh(text: str) -> tuple[int, int]:
+    """--polish-mesh N1,N2: collocation intervals of phase 1 and phase 2."""
+    try:
+        n1, n2 = (int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected N1,N2 (two integers >= 2), got {text!r}") from None
+    if n1 < 2 or n2 < 2:
+        raise argparse.ArgumentTypeError(f"expected N1,N2 (two integers >= 2), got {text!r}")
+    return n1, n2
+
+
+def polish(prob, sol, mesh, out, file=None):
+    """Direct collocation seeded by the network solution: print its local optimum next to the network's and
+    write polished.json / polished.csv into `out`. Failures are one line; returns the result or None."""
+    file = sys.stdout if file is None else file
+    try:
+        import casadi  # noqa: F401
+    except ImportError as e:
+        print(f"polish: not run: casadi is not importable ({e}); `python -m pip install casadi`", file=file)
+        return None
+    from solver.baselines.collocation import N1_DEFAULT, N2_DEFAULT, solve_collocation
+    mesh = mesh or (N1_DEFAULT, N2_DEFAULT)
+    t = sol.trajectory.get("t")
+    if t is None or len(t) < 2:
+        print(f"polish: not run: the network ({sol.status}) has no trajectory to start from", file=file)
+        return None
+    print(f"polish: direct collocation (CasADi + IPOPT, {mesh[0]} + {mesh[1]} intervals) from the network "
+          f"solution ...", file=file, flush=True)
+    try:
+        co = solve_collocation(prob, mesh[0], mesh[1], guesses=("network",), network=sol)
+    except Exception as e:   # IPOPT or CasADi errors: one line, the network result stands
+        print(f"polish: collocation failed: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}",
+              file=file)
+        return None
+    _print_polish(prob, sol, co, file)
+    if not co.success:
+        print(f"polish: collocation did not converge (IPOPT: {co.status}); the column shows its last iterate",
+              file=file)
+    if out is not None:
+        for kind, p in _save_polish(prob, co, Path(out)).items():
+            print(f"wrote {kind.upper():4s} {p}", file=file)
+    return co
+
+
+def _print_polish(prob, sol, co, file) -> None:
+    import math
+
+    def f(v, fmt):
+        return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+    sn, sc, rn, rc = sol.summary, co.summary, sol.resim, co.resim
+    lim = prob.constraints.pitch_rate_max
+    rows = [
+        ("", "network", "polished (collocation)"),
+        ("status", sol.status, f"{co.status} ({co.formulation})"),
+        ("stage-2 propellant left", f(sn.get("stage2_propellant_left_kg"), ".1f") + " kg",
+         f(sc["stage2_propellant_left_kg"], ".1f") + " kg"),
+        ("flight time t_f", f(sn.get("flight_time_s"), ".3f") + " s", f(sc["flight_time_s"], ".3f") + " s"),
+        ("h error (h - h_f)", f(sn.get("final_altitude_m", math.nan) - prob.target_altitude, ".3f") + " m",
+         f(sc["dh_m"], ".3f") + " m"),
+        ("V error (V - V_f)", f(sn.get("dV_m_s"), ".3f") + " m/s", f(sc["dV_m_s"], ".3f") + " m/s"),
+        ("gamma error", f(sn.get("dgamma_deg"), ".4f") + " deg", f(sc["dgamma_deg"], ".4f") + " deg"),
+        ("max |q alpha|", f(sn.get("max_q_alpha"), ".0f") + " Pa rad", f(sc["max_q_alpha"], ".0f") + " Pa rad"),
+        ("max |d theta/dt|", f(sn.get("max_pitch_rate_deg_s"), ".3f") + " deg/s",
+         f(sc["max_pitch_rate_deg_s"], ".3f") + " deg/s"
+         + (f" (limit {math.degrees(lim):.3g})" if lim is not None else " (no limit)")),
+        ("re-sim final dh / dV", f(rn.get("final_dh_m"), ".2f") + " m / " + f(rn.get("final_dV_m_s"), ".3f") + " m/s",
+         f(rc.get("final_dh_m"), ".2f") + " m / " + f(rc.get("final_dV_m_s"), ".3f") + " m/s"),
+        ("wall time", f(sn.get("total_time_s"), ".2f") + " s",
+         f(co.wall_time_s, ".1f") + f" s ({co.iterations} IPOPT iterations)"),
+    ]
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    print("-" * (w0 + w1 + 30), file=file)
+    for a, b, c in rows:
+        print(f"{a:<{w0}}  {b:<{w1}}  {c}", file=file)
+    gain = sc["stage2_propellant_left_kg"] - sn.get("stage2_propellant_left_kg", math.nan)
+    print(f"{'polished - network':<{w0}}  {f(gain, '+.1f')} kg of stage-2 propellant", file=file)
+    print("-" * (w0 + w1 + 30), file=file)
+
+
+def _save_polish(prob, co, out: Path) -> dict:
+    """polished.json (status, summary, runs, re-simulation, control history) and polished.csv (trajectory)."""
+    import csv
+    import io
+
+    import math
+
+    import numpy as np
+
+    from solver.model.trajectory import TRAJECTORY_COLUMNS, UNITS
+    from solver.network.solution import atomic_write
+
+    def plain(x):   # JSON values: arrays as lists, non-finite floats as null
+        if isinstance(x, dict):
+            return {str(k): plain(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple, np.ndarray)):
+            return [plain(v) for v in x]
+        if isinstance(x, (bool, np.bool_)):
+            return bool(x)
+        if isinstance(x, np.integer):
+            return int(x)
+        if isinstance(x, (float, np.floating)):
+            return float(x) if math.isfinite(float(x)) else None
+        return x
+    res = {k: v for k, v in co.resim.items() if k != "flight"}
+    data = dict(status=co.status, success=co.success, guess=co.guess, formulation=co.formulation, t_f=co.t_f,
+                wall_time_s=co.wall_time_s, iterations=co.iterations, n_intervals=co.n_intervals,
+                summary=co.summary, resim=res, reflight=co.reflight, model_check=co.model_check,
+                runs=[dict(guess=r.guess, success=r.success, status=r.status, t_f=r.t_f, wall_time_s=r.wall_time_s,
+                           iterations=r.iterations, stages=r.stages) for r in co.runs],
+                knots=co.knots, theta=co.theta, pitch_rate=co.pitch_rate, alpha=co.alpha, units=UNITS,
+                trajectory={k: co.trajectory[k] for k in TRAJECTORY_COLUMNS if k in co.trajectory})
+    paths = dict(json=atomic_write(out / "polished.json", json.dumps(plain(data), indent=1)))
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    cols = [c for c in TRAJECTORY_COLUMNS if c in co.trajectory]
+    w.writerow([f"{c} [{UNITS[c]}]" for c in cols])
+    for row in zip(*(co.trajectory[c] for c in cols)):
+        w.writerow([repr(float(x)) for x in row])
+    paths["csv"] = atomic_write(out / "polished.csv", buf.getvalue())
+    return paths
 
 
 def cmd_explore(args) -> int:
@@ -94,6 +219,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="recording: at most N labels and grid nodes per layer, evenly decimated (0: all; default 4000)")
     so.add_argument("--json", action="store_true", help="also print the summary as JSON")
     so.add_argument("--quiet", action="store_true", help="no progress bar")
+    so.add_argument("--polish", action="store_true",
+                    help="then run direct collocation (CasADi + IPOPT) from the network solution and print its "
+                         "local optimum next to the network's; writes polished.json/.csv into --out")
+    so.add_argument("--polish-mesh", type=_mesh, default=None, metavar="N1,N2",
+                    help="collocation intervals of stage 1 and stage 2 for --polish (default 120,180)")
     so.set_defaults(func=cmd_solve)
     co = sub.add_parser("compare", help="network vs GA vs collocation report")
     add_problem_args(co)

@@ -141,3 +141,142 @@ def test_compare_report_end_to_end(prob, tmp_path):
     assert ga["max_q_alpha"] > 0 and ga["evaluations"] > 0
     md = (tmp_path / "report.md").read_text()
     assert "| collocation |" in md and "fig_2-6.png" in md
+
+
+# ---- collocation with the pitch-rate limit, the network guess, `solve --polish` (small meshes: seconds)
+
+SMALL_MESH = (20, 30)
+
+
+@pytest.fixture(scope="module")
+def co_small(prob):
+    """The rate-limited collocation on a small mesh, from the crude guess at the actual limits."""
+    pytest.importorskip("casadi")
+    from solver.baselines.collocation import solve_collocation
+    return solve_collocation(prob, *SMALL_MESH, guesses=("linear",), continuation=(1.0,))
+
+
+def test_collocation_honours_the_pitch_rate_limit(prob, co_small):
+    co, lim = co_small, prob.constraints.pitch_rate_max
+    assert lim is not None and co.formulation == "attitude"
+    assert co.success, co.status
+    tr = co.trajectory
+    # The attitude is one continuous line: equal at repeated times (interval ends, staging), rate within the limit.
+    same = np.diff(tr["t"]) == 0
+    assert same.sum() >= sum(SMALL_MESH)
+    np.testing.assert_allclose(np.diff(tr["theta"])[same], 0.0, atol=1e-12)
+    assert np.max(np.abs(tr["theta_dot"])) <= lim * (1 + 1e-6)
+    assert np.max(np.abs(co.pitch_rate)) <= lim * (1 + 1e-6)
+    assert co.summary["max_pitch_rate_deg_s"] <= math.degrees(lim) * (1 + 1e-6)
+    assert co.summary["max_attitude_jump_deg"] == 0.0
+    assert co.summary["pitch_rate_limit_deg_s"] == pytest.approx(math.degrees(lim))
+    # alpha = 0 at lift-off (the network's start), and the other path constraints hold.
+    assert tr["theta"][0] == pytest.approx(prob.mission.gamma0)
+    assert co.summary["max_abs_alpha_deg"] <= math.degrees(prob.constraints.alpha_max) + 1e-6
+    assert co.summary["max_q_alpha"] <= prob.constraints.q_alpha_max * 1.001
+    assert co.summary["within_tolerance"] and co.summary["propellant_margin_kg"] > 0
+    # The knots carry the same attitude, and the re-flight (PiecewiseAttitude) flies it: rate within the limit,
+    # landing on the collocation's final state.
+    np.testing.assert_allclose(np.interp(co.knots, tr["t"], tr["theta"]), co.theta, atol=1e-12)
+    np.testing.assert_allclose(np.diff(co.theta) / np.diff(co.knots), co.pitch_rate, rtol=1e-9, atol=1e-12)
+    assert co.reflight["max_pitch_rate_deg_s"] <= math.degrees(lim) * (1 + 1e-6)
+    assert abs(co.resim["final_dV_m_s"]) < 0.5 and abs(co.resim["final_dgamma_deg"]) < 0.01
+    assert co.reflight["within_tolerance"]
+
+
+def test_collocation_without_the_limit_reports_the_attitude_jumps(prob):
+    """pitch_rate_max None: piecewise-constant alpha, whose attitude jumps at the interval ends (infinite rate)."""
+    pytest.importorskip("casadi")
+    from solver.baselines.collocation import solve_collocation
+    co = solve_collocation(prob.replace(constraints={"pitch_rate_max": None}), 10, 15, guesses=("linear",),
+                           continuation=(1.0,), polish=False)
+    assert co.formulation == "alpha" and co.theta is None and co.alpha.size == co.knots.size - 1
+    assert co.summary["max_attitude_jump_deg"] > 0.01
+    assert co.summary["max_pitch_rate_deg_s"] == math.inf
+    assert math.isnan(co.summary["pitch_rate_limit_deg_s"])
+
+
+def _flight_dict(prob):
+    """A trajectory dict shaped as Solution.trajectory (t, V, gamma, m, h, beta, alpha, theta): the problem's
+    eq 9 program flown to h_f, standing in for a network solution."""
+    P, tab = pack(prob)
+    fl = fly(prob, ProgramAlpha(P), 0.0, initial_state(prob), float(P[5]), stop_altitude=prob.target_altitude,
+             P=P, tab=tab, max_step=1.0)
+    return dict(t=fl.t, V=fl.y[:, 0], gamma=fl.y[:, 1], m=fl.y[:, 2], h=fl.h, beta=fl.y[:, 4], alpha=fl.alpha,
+                theta=fl.y[:, 1] + fl.alpha)
+
+
+def test_network_guess_from_a_trajectory_dict(prob):
+    pytest.importorskip("casadi")
+    from solver.baselines.collocation import DEGREE, RATE_SCALE, SCALE, _NLP, guess_network, solve_collocation
+    traj = _flight_dict(prob)
+    nlp = _NLP(prob, 8, 12)
+    g = guess_network(nlp, traj)
+    assert g["tf"] == pytest.approx(min(max(traj["t"][-1], nlp.t1 + 20.0), nlp.t2))
+    for ph, n in enumerate(nlp.n):
+        assert g["X"][ph].shape == (6, n * (DEGREE + 1) + 1) and g["U"][ph].shape == (n,)
+        assert np.all(np.abs(g["U"][ph]) * RATE_SCALE <= prob.constraints.pitch_rate_max * (1 + 1e-12))
+    assert g["X"][0][5, 0] == pytest.approx(prob.mission.gamma0)            # alpha = 0 at lift-off
+    assert g["X"][1][5, 0] == pytest.approx(g["X"][0][5, -1])               # theta continuous at staging
+    s1 = prob.vehicle.stages[0]
+    assert g["X"][1][2, 0] * SCALE[2] == pytest.approx(g["X"][0][2, -1] * SCALE[2] - s1.inert_mass)
+    # A Solution-like object (its .trajectory) is read the same way; bad input is a clear error.
+    from types import SimpleNamespace
+    g2 = guess_network(nlp, SimpleNamespace(trajectory=traj))
+    np.testing.assert_array_equal(g2["X"][1], g["X"][1])
+    with pytest.raises(ValueError, match="lacks column"):
+        guess_network(nlp, {k: v for k, v in traj.items() if k != "m"})
+    with pytest.raises(ValueError, match="network="):
+        solve_collocation(prob, 8, 12, guesses=("network",))
+    with pytest.raises(ValueError, match="unknown initial guess"):
+        solve_collocation(prob, 8, 12, guesses=("nework",), network=traj)
+    # The whole path: the collocation from that guess converges.
+    co = solve_collocation(prob, 10, 15, guesses=("network",), network=traj, polish=False)
+    assert co.success and co.guess == "network", co.status
+    assert [st["q_alpha_factor"] for st in co.runs[0].stages] == [1.0]
+    assert co.summary["max_pitch_rate_deg_s"] <= math.degrees(prob.constraints.pitch_rate_max) * (1 + 1e-6)
+
+
+def test_cli_solve_polish_prints_both_margins(tmp_path, capsys):
+    pytest.importorskip("casadi")
+    import json
+
+    from explorer.cli import main
+    rc = main(["solve", "--quiet", "--no-resim", "--polish", "--polish-mesh", "10,15", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0
+    table = out[out.index("polished (collocation)"):]
+    line = next(ln for ln in table.splitlines() if ln.startswith("stage-2 propellant left"))
+    assert line.count(" kg") == 2, line          # the network's margin and the polished one
+    assert "polished (collocation)" in out and "max |d theta/dt|" in out and "polished - network" in out
+    data = json.loads((tmp_path / "polished.json").read_text())
+    assert data["guess"] == "network" and data["summary"]["stage2_propellant_left_kg"] > 0
+    assert data["summary"]["max_pitch_rate_deg_s"] <= 2.0 * (1 + 1e-6)
+    head = (tmp_path / "polished.csv").read_text().splitlines()[0]
+    assert head.startswith("t [s],") and "theta_dot [rad/s]" in head
+
+
+def test_cli_polish_failures_are_one_line(prob, tmp_path, monkeypatch):
+    """No casadi, or a collocation that raises: one line each, no traceback, no files."""
+    import io
+    import sys
+    from types import SimpleNamespace
+
+    from explorer import cli
+    sol = SimpleNamespace(status="optimal", trajectory=_flight_dict(prob), summary={}, resim={})
+    monkeypatch.setitem(sys.modules, "casadi", None)      # import casadi -> ImportError
+    buf = io.StringIO()
+    assert cli.polish(prob, sol, (10, 15), tmp_path, file=buf) is None
+    assert buf.getvalue().count("\n") == 1 and "casadi is not importable" in buf.getvalue()
+    monkeypatch.delitem(sys.modules, "casadi")
+    pytest.importorskip("casadi")
+    import solver.baselines.collocation as colloc
+
+    def boom(*a, **k):
+        raise RuntimeError("Error in Opti::solve [OptiNode] at .../casadi/core/optistack.cpp:217:\nmore")
+    monkeypatch.setattr(colloc, "solve_collocation", boom)
+    buf = io.StringIO()
+    assert cli.polish(prob, sol, (10, 15), tmp_path, file=buf) is None
+    lines = buf.getvalue().splitlines()
+    assert lines[-1].startswith("polish: collocation failed: RuntimeError: Error in Opti::solve") and len(lines) == 2
+    assert not (tmp_path / "polished.json").exists()

@@ -442,8 +442,8 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
     (the eq 9 program `ga_program` flown forward) and "network" (the trajectory of `network`: a network
     Solution or its trajectory dict; the caller solves the network, since the baselines do not import it).
     Each guess goes through the continuation (`network_continuation` for the network guess) on the smooth
-    model, then (polish=True) one solve with the exact bilinear aero tables. The reported optimum is the converged run with the smallest t_f; every
-    run's status is kept in `runs`.
+    model, then (polish=True) one solve with the exact bilinear aero tables. The reported optimum is the
+    converged run with the smallest t_f; every run's status is kept in `runs`.
     """
     unknown = [g for g in guesses if g not in ("linear", "program", "ga", "network")]
     if unknown:

@@ -208,7 +208,8 @@ class Weights:
         total = w_t + w_v + w_gamma
         if total <= 0:
             raise ProblemError("weights", "at least one weight > 0", (w_t, w_v, w_gamma))
-        return Weights(w_t / total, w_v / total, 1.0 - w_t / total - w_v / total)
+        # The third takes the rest so the sum is 1 exactly; rounding must not push it below 0.
+        return Weights(w_t / total, w_v / total, max(0.0, 1.0 - w_t / total - w_v / total))
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ import math
 from typing import Callable
 
 from ..model.problem import Problem
+from ..model.schema import spec
 from .envelope import describe
 
 #: (name, label, factors tried, smallest first). A factor scales the limit (or both stages' propellant).
@@ -45,15 +46,27 @@ def scaled_grid(problem: Problem, settings: str, layers: str, layer_f: float, bi
     return problem.replace(**{settings: kw})
 
 
+def _upper(key: str, cap: float = math.inf) -> float:
+    """The SI upper bound of a field's range (and cap)."""
+    s = spec(key)
+    return min(s.hi * s.scale, cap)
+
+
 def relaxed(problem: Problem, name: str, f: float) -> Problem | None:
-    """The problem with one limit relaxed by factor f, or None when it has no such limit."""
+    """The problem with one limit relaxed by factor f (capped at its field's range), or None when it has no
+    such limit or the cap leaves no room to relax it."""
     c, v = problem.constraints, problem.vehicle
-    if name == "q_alpha_max":
-        return problem.replace(constraints=dict(q_alpha_max=c.q_alpha_max * f))
-    if name == "alpha_max":
-        return problem.replace(constraints=dict(alpha_max=min(c.alpha_max * f, ALPHA_MAX_CAP_RAD)))
-    if name == "pitch_rate_max":
-        return None if c.pitch_rate_max is None else problem.replace(constraints=dict(pitch_rate_max=c.pitch_rate_max * f))
+    if f == 1.0:
+        return None if name == "pitch_rate_max" and c.pitch_rate_max is None else problem
+    if name in ("q_alpha_max", "alpha_max", "pitch_rate_max"):
+        cur = getattr(c, name)
+        if cur is None:
+            return None
+        new = min(cur * f, _upper(f"constraints.{name}", ALPHA_MAX_CAP_RAD if name == "alpha_max" else math.inf))
+        return problem.replace(constraints={name: new}) if new > cur else None
+    hi = _upper("stage.1.propellant_mass")
+    if any(s.propellant_mass * f > hi for s in v.stages):
+        return None
     stages = tuple(dataclasses.replace(s, propellant_mass=s.propellant_mass * f) for s in v.stages)
     return problem.replace(vehicle=dataclasses.replace(v, stages=stages))
 
@@ -76,8 +89,10 @@ def binding_limits(problem: Problem, solve_fn: Callable) -> list[dict]:
     """
     out = []
     for name, label, factors in RELAXATIONS:
-        if relaxed(problem, name, 1.0) is None:
-            out.append(dict(limit=name, label=label, binding=False, note="off"))
+        factors = [f for f in factors if relaxed(problem, name, f) is not None]
+        if not factors:
+            note = "off" if relaxed(problem, name, 1.0) is None else "at the top of its range"
+            out.append(dict(limit=name, label=label, binding=False, note=note))
             continue
         top = solve_fn(_quiet(relaxed(problem, name, factors[-1])))
         row = dict(limit=name, label=label, binding=False, tried=list(factors))

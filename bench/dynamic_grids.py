@@ -39,7 +39,17 @@ def grids() -> dict[str, dict]:
     }
 
 
-def collocation_margin_kg() -> float | None:
+def collocation_margin_kg(run: bool) -> float | None:
+    """The collocation optimum's margin under the same limits: solved here (seeded by the network) with
+    run, else read from compare_bench.json (which may predate the pitch-rate limit)."""
+    if run:
+        from solver import default_problem, solve
+        from solver.baselines.collocation import solve_collocation
+        prob = default_problem()
+        co = solve_collocation(prob, guesses=("network",), network=solve(prob))
+        print(f"collocation: {co.status}, {co.summary['stage2_propellant_left_kg']:.2f} kg, "
+              f"{co.wall_time_s:.1f} s", file=sys.stderr)
+        return co.summary["stage2_propellant_left_kg"] if co.success else None
     try:
         cases = json.loads(COMPARE.read_text())["cases"]
     except (OSError, ValueError, KeyError):
@@ -79,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", default=None, help="comma-separated subset of: " + ", ".join(all_grids))
     ap.add_argument("--repeats", type=int, default=3, help="warm solves per grid (median reported)")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--collocation", action="store_true",
+                    help="solve the collocation reference here (same limits, network guess) for the %% column")
     a = ap.parse_args(argv)
     names = list(all_grids) if a.cases is None else [c.strip() for c in a.cases.split(",")]
     unknown = [n for n in names if n not in all_grids]
@@ -89,7 +101,7 @@ def main(argv=None) -> int:
     for n in names:
         rows[n] = run_case(all_grids[n], max(1, a.repeats))
         print(f"{n}: {rows[n]['solve_s']:.2f} s, {rows[n]['margin_kg']:.1f} kg", file=sys.stderr, flush=True)
-    ref = collocation_margin_kg()
+    ref = collocation_margin_kg(a.collocation)
     print(table(rows, ref))
     write_results(a.out, load, repeats=a.repeats, collocation_margin_kg=ref, grids=rows)
     print(f"results: {a.out}", file=sys.stderr)

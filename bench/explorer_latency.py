@@ -11,6 +11,8 @@ page's own render time: software WebGL here).
     python bench/explorer_latency.py --mode paper         # paper mode on its interactive grid
     python bench/explorer_latency.py --screenshot docs/explorer.png
     python bench/explorer_latency.py --out bench/results/explorer_latency_dynamic.json
+    python bench/explorer_latency.py --slider alpha_program.alpha_max --values 3 7   # A1 (deg): also times
+                                                          # the eq 9 program flight that follows the result
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from explorer.app import SOLVER_THREADS, ExplorerApp, start_problem  # noqa: E402
 from explorer.cli import build_parser  # noqa: E402
 from solver import mode_of  # noqa: E402
+from solver.model import schema  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking"]
@@ -93,7 +96,15 @@ def main() -> int:
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin the browser and the explorer to separate cores (see pin_cores)")
     ap.add_argument("--out", type=Path, default=None, help="also write the figures as JSON here")
+    ap.add_argument("--slider", default="weights.W_t", help="the schema key of the slider moved (default W_t)")
+    ap.add_argument("--values", type=float, nargs=2, default=None, metavar=("A", "B"),
+                    help="the two values it alternates between, in the field's unit (default 0.30 0.70; the "
+                         "no-browser run uses points 1/8 of the way in from each)")
     a = ap.parse_args()
+    global SLIDER
+    SLIDER = a.slider
+    va, vb = a.values if a.values is not None else (0.30, 0.70)
+    vs = (va + (vb - va) / 8, vb - (vb - va) / 8)
     load = os.getloadavg()
     chromium = CHROMIUM if a.no_pin else pin_cores()
     from playwright.sync_api import sync_playwright
@@ -108,7 +119,7 @@ def main() -> int:
         prob = app.last_solution.problem
         print(f"problem: {mode_of(prob).describe(prob)}; first solve {app.last_solution.summary['total_time_s']:.2f} s "
               "(includes JIT loading)")
-        alone = server_only(app, a.trials)
+        alone, alone_prog = server_only(app, a.trials, vs)
         with sync_playwright() as p:
             pin_children(os.getpid())
             browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
@@ -119,10 +130,11 @@ def main() -> int:
             page.goto(app.url)
             page.wait_for_selector("tr:has-text('flight time')", timeout=120_000)
             time.sleep(2.0)
-            lat, wire, server, solve_t = [], [], [], []
+            lat, wire, server, solve_t, prog_t = [], [], [], [], []
             for i in range(a.trials + 1):
                 n0 = len(frames)
-                rid, t0 = move_slider(app, (0.30, 0.70)[i % 2])
+                p0 = app.program_at
+                rid, t0 = move_slider(app, (va, vb)[i % 2])
                 wait_shown(page, rid, polling=10)
                 dt = time.perf_counter() - t0
                 app.wait_idle(60)
@@ -133,8 +145,9 @@ def main() -> int:
                 wire.append(next((t - t0 for t, d in frames[n0:] if frame_has(d, key)), math.nan))
                 server.append(pushed_after(app, rid, t0))
                 solve_t.append(app.last_solution.summary["total_time_s"])
+                prog_t.append(app.program_at - t0 if app.program_at != p0 else math.nan)
             if a.screenshot is not None:
-                rid, _ = move_slider(app, prob.weights.W_t)   # back to the start problem for the picture
+                rid, _ = move_slider(app, app.controls.fields[SLIDER].spec.from_si(start_value(prob)))  # the start problem
                 wait_shown(page, rid, polling=50)
                 time.sleep(3.0)
                 page.evaluate("() => document.querySelectorAll('.mantine-Notification-root button')"
@@ -156,30 +169,50 @@ def main() -> int:
     print(f"  new trajectory arrived in browser median {med:.3f} s, max {max(wire):.3f} s  "
           f"(target <= {TARGET_S} s: {'met' if med <= TARGET_S else 'NOT met'})")
     print(f"  shown in the page's DOM           median {statistics.median(lat):.3f} s, max {max(lat):.3f} s")
+    flown = [x for x in prog_t if math.isfinite(x)]
+    if flown:
+        print(f"  eq 9 program shown after          median {statistics.median(flown):.3f} s, max {max(flown):.3f} s "
+              f"({len(flown)} of {len(prog_t)} changes re-flew it; no browser: median "
+              f"{statistics.median([x for x in alone_prog if math.isfinite(x)] or [math.nan]):.3f} s)")
+    else:
+        print(f"  eq 9 program: not re-flown ({SLIDER} does not change its inputs)")
     if a.out is not None:
         from results_io import write_results
         write_results(a.out, load, problem=mode_of(prob).describe(prob), viewport=a.size, solver_threads=SOLVER_THREADS,
-                      pinned=not a.no_pin, target_s=TARGET_S, no_browser_s=alone, server_pushed_s=server,
-                      solve_s=solve_t, arrived_s=wire, dom_s=lat, arrived_median_s=med,
+                      pinned=not a.no_pin, target_s=TARGET_S, slider=SLIDER, values=[va, vb], no_browser_s=alone,
+                      server_pushed_s=server, solve_s=solve_t, arrived_s=wire, dom_s=lat, program_shown_s=prog_t,
+                      program_no_browser_s=alone_prog, arrived_median_s=med,
                       met=bool(med <= TARGET_S))
         print(f"results: {a.out}")
     return 0
 
 
-def server_only(app, trials: int) -> list[float]:
-    """Slider change -> result pushed, with no browser connected (the solver has the machine)."""
-    out = []
+SLIDER = "weights.W_t"    #: the schema key of the slider moved (--slider)
+
+
+def start_value(prob):
+    """The start problem's SI value of the slider's field."""
+    spec = next(s for s in schema.all_specs() if s.key == SLIDER)
+    return getattr(getattr(prob, spec.section), spec.attr)
+
+
+def server_only(app, trials: int, values) -> tuple[list[float], list[float]]:
+    """Slider change -> result pushed, and -> eq 9 program shown (nan: not re-flown), with no browser connected
+    (the solver has the machine)."""
+    out, prog = [], []
     for i in range(trials):
-        rid, t0 = move_slider(app, (0.35, 0.65)[i % 2])
+        p0 = app.program_at
+        rid, t0 = move_slider(app, values[i % 2])
         app.wait_idle(60)
         out.append(pushed_after(app, rid, t0))
-    return out
+        prog.append(app.program_at - t0 if app.program_at != p0 else math.nan)
+    return out, prog
 
 
 def move_slider(app, value: float) -> tuple[int, float]:
-    """Set the W_t slider (its on_update callback runs, as for a drag); (request id, the time it was set)."""
+    """Set the slider (its on_update callback runs, as for a drag); (request id, the time it was set)."""
     t0 = time.perf_counter()
-    app.controls.fields["weights.W_t"].handle.value = value
+    app.controls.fields[SLIDER].handle.value = value
     return app.last_request_id, t0
 
 

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import signal
@@ -21,6 +22,7 @@ import viser
 
 from solver import Problem, ProblemError, flat_values, mode_of, resimulate_solution, solve
 from solver.model import schema
+from solver.model.program import fly_program
 from solver.network.layout import S_BETA, S_R
 
 from .controls import Controls
@@ -29,7 +31,8 @@ from .scene import DEFAULT_EXAGGERATION, LabelField, SceneView
 
 LARGE_GRID_ARCS = 50e6          # warn before solving a grid with more arcs than this
 PUSH_INTERVAL_S = 0.1           # s, at most ~10 scene pushes a second while labels stream in
-GOOD = ("optimal", "tolerance_not_met")
+GOOD = ("optimal", "unreachable", "tolerance_not_met")   # results with a trajectory worth drawing
+PROGRAM_DEBOUNCE_S = 0.05       # s, the eq 9 program flight takes ~15 ms: a drag may re-fly it often
 CAMERA_NEAR_M, CAMERA_FAR_M = 1e4, 1e8   # m; a 10 km near plane keeps depth precision at Earth scale
 # Numba threads for the explorer's solves: leave one core to the server and the browser. With every core
 # busy, a preempted OpenMP thread stalls each layer's parallel region at its barrier; on 2 cores a
@@ -65,6 +68,19 @@ def finish_resim(sol):
         return dataclasses.replace(sol, resim={"status": f"re-simulation failed ({type(e).__name__}: {e})"})
 
 
+def program_inputs(problem: Problem) -> str:
+    """What the eq 9 program flight depends on (vehicle, mission, constraints, alpha program, data files and
+    the target altitude), as a comparable key: a change elsewhere (weights, network) does not re-fly it."""
+    d = problem.to_dict()
+    return json.dumps([{k: d.get(k) for k in ("vehicle", "mission", "constraints", "alpha_program", "data")},
+                       problem.target_altitude], sort_keys=True, default=str)
+
+
+def fly_program_job(problem: Problem, on_layer=None, cancel=None) -> dict:
+    """The program worker's job (SolveWorker's solve_fn signature): fly_program(problem)."""
+    return fly_program(problem)
+
+
 def port_is_free(host: str, port: int) -> bool:
     if port == 0:
         return True
@@ -92,6 +108,9 @@ class ExplorerApp:
         self._field: LabelField | None = None
         self.active_request = None                   #: the request the worker is solving or last solved
         self.done_at = (0, 0.0)                      #: (request id, perf_counter) of the last result pushed
+        self.program: dict | None = None             #: the last eq 9 program flight shown (fly_program's dict)
+        self._program_key: str | None = None         #: program_inputs() of the last program flight requested
+        self.program_at = 0.0                        #: perf_counter when the last program flight was shown
         self._last_push = 0.0
         self._lock = threading.Lock()
 
@@ -129,6 +148,11 @@ class ExplorerApp:
         self.worker = SolveWorker(solve_robust, on_start=self._on_start, on_layer=self._on_layer,
                                   on_done=self._on_done, finish_fn=finish_resim)
         self.worker.start()
+        # The eq 9 program flies on its own thread: with auto re-solve off an alpha-program slider still
+        # shows its flight, and it never delays a solve (it is asked for after a result is on screen).
+        self.program_worker = SolveWorker(fly_program_job, on_done=self._on_program, debounce_s=PROGRAM_DEBOUNCE_S,
+                                          name="program-worker")
+        self.program_worker.start()
         self.request_solve(debounce=False)
         return self
 
@@ -140,12 +164,18 @@ class ExplorerApp:
     def stop(self) -> None:
         if getattr(self, "worker", None) is not None:
             self.worker.stop()
+        if getattr(self, "program_worker", None) is not None:
+            self.program_worker.stop()
         if self.server is not None:
             self.server.stop()
 
     def wait_idle(self, timeout: float | None = None) -> bool:
-        """Block until no solve is queued or running (and its result is on screen)."""
-        return self.worker.wait_idle(timeout)
+        """Block until no solve is queued or running (and its result is on screen), nor an eq 9 program
+        flight (a result asks for one before the solve worker goes idle)."""
+        end = None if timeout is None else time.monotonic() + timeout
+        if not self.worker.wait_idle(timeout):
+            return False
+        return self.program_worker.wait_idle(None if end is None else max(end - time.monotonic(), 0.0))
 
     # ------------------------------------------------------------------ requests
     def request_solve(self, problem: Problem | None = None, *, debounce: bool = False, client=None):
@@ -154,8 +184,7 @@ class ExplorerApp:
             try:
                 problem = self.controls.problem()
             except ProblemError as e:
-                self.panels.set_status(f"**invalid input**: {e}")
-                self.notify("Invalid value", str(e), client=client, color="red")
+                self._invalid(e, client)
                 return None
         with self._lock:
             self.last_requested = problem
@@ -163,15 +192,36 @@ class ExplorerApp:
             self.last_request_id = req.id
         return req
 
+    def request_program(self, problem: Problem, *, debounce: bool = False):
+        """Queue an eq 9 program flight of `problem` unless the last one requested had the same inputs.
+        Returns the request, or None when nothing needed flying."""
+        key = program_inputs(problem)
+        with self._lock:
+            if key == self._program_key:
+                return None
+            self._program_key = key
+            return self.program_worker.submit(problem, debounce=debounce)
+
+    def _invalid(self, err: ProblemError, client=None) -> None:
+        self.panels.set_status(f"**invalid input**: {err}")
+        self.notify("Invalid value", str(err), client=client, color="red")
+
     def _on_input(self, event) -> None:
+        try:
+            problem = self.controls.problem()
+        except ProblemError as e:
+            self._invalid(e, event.client)
+            return
         if self.controls.auto.value:
-            self.request_solve(debounce=True, client=event.client)
+            # The program is flown once this solve's result is on screen (_on_done): never alongside the solve.
+            self.request_solve(problem, debounce=True, client=event.client)
         else:
+            self.request_program(problem, debounce=True)
             self.panels.set_status("changes not solved yet: press **Solve** (auto re-solve is off)")
 
     def _wire(self) -> None:
         c, s = self.controls, self.scene
-        c.on_change(self._on_input)
+        c.on_change(self._guarded(self._on_input))
         c.solve_btn.on_click(lambda e: self.request_solve(debounce=False, client=e.client))
         c.cancel_btn.on_click(self._on_cancel)
         for button, mode, kind in c.presets:
@@ -181,6 +231,7 @@ class ExplorerApp:
         c.point_size.on_update(lambda e: s.set_point_size(1e3 * e.target.value))
         c.show_nodes.on_update(lambda e: s.set_nodes_visible(e.target.value))
         c.show_resim.on_update(self._on_resim_toggle)
+        c.show_program.on_update(self._guarded(self._on_program_toggle))
         c.save_btn.on_click(self._on_save)
         c.record_btn.on_click(self._on_record)
         self.server.on_client_connect(self._on_connect)
@@ -212,6 +263,20 @@ class ExplorerApp:
         self.controls.load_vehicle_values(base)
         self._on_input(event)
 
+    def _guarded(self, fn):
+        """fn(event), with any error it raises shown in the status line instead of escaping the callback."""
+        def call(event):
+            try:
+                fn(event)
+            except Exception as e:   # noqa: BLE001 -- no input may take the GUI down
+                traceback.print_exception(e)
+                self.panels.set_status(f"**error** (nothing was solved): {type(e).__name__}: {e}")
+        return call
+
+    def _on_program_toggle(self, event) -> None:
+        self.scene.set_program_visible(event.target.value)
+        self.panels.set_program_visible(event.target.value)
+
     def _on_resim_toggle(self, event) -> None:
         self.scene.set_resim_visible(event.target.value)
         if self.shown_solution is not None:
@@ -220,8 +285,8 @@ class ExplorerApp:
     # ------------------------------------------------------------------ worker hooks (worker thread)
     def _on_start(self, req) -> None:
         prob = req.problem
+        self._field = LabelField(prob)   # before active_request: whoever sees the request sees its field
         self.active_request = req
-        self._field = LabelField(prob)
         self.scene.set_problem(prob)
         lo, hi = self.scene.show_field(self._field, positions=True)
         self.panels.set_legend(lo, hi, self._field.fixed)
@@ -251,6 +316,7 @@ class ExplorerApp:
     def _on_done(self, req, sol, err) -> None:
         if err is not None:
             self._show_error(req, err)
+            self._program_after(req.problem)
             return
         # The re-simulated copy of a result (the worker's second push) has the same label field: keep it.
         same_field = self.last_solution is not None and sol.labels is self.last_solution.labels
@@ -286,6 +352,37 @@ class ExplorerApp:
                                  running=False)
         if self.done_at[0] != req.id:   # the first push of a request: its trajectory (bench/explorer_latency.py)
             self.done_at = (req.id, time.perf_counter())
+        try:
+            self.panels.set_verdict(sol, req.id)
+        except Exception as e:   # noqa: BLE001 -- an odd verdict must not hide the result
+            traceback.print_exception(e)
+            self.panels.set_status(self.panels.status.content + f"  \nverdict not shown: {type(e).__name__}: {e}")
+        self._program_after(sol.problem)
+
+    # ------------------------------------------------------------------ the eq 9 program
+    def _program_after(self, problem: Problem) -> None:
+        """Fly the eq 9 program of a problem whose result is on screen (a no-op when its inputs are unchanged)."""
+        try:
+            self.request_program(problem)
+        except Exception as e:   # noqa: BLE001 -- the program line is an extra; the solve result stands
+            traceback.print_exception(e)
+
+    def _on_program(self, req, result, err) -> None:
+        """The program worker's result: the 3D line and the summary rows (program worker thread)."""
+        try:
+            if err is not None:
+                if not isinstance(err, (ProblemError, ValueError, ArithmeticError)):
+                    traceback.print_exception(err)
+                result = {"error": f"{type(err).__name__}: {err}"}
+                self.scene.show_program(None)
+            else:
+                self.scene.show_program(result["trajectory"], label=f"eq 9 program: {result['message']}")
+            self.program = result
+            self.panels.set_program(result)
+            self.program_at = time.perf_counter()
+        except Exception as e:   # noqa: BLE001 -- a display failure must not stop later flights
+            traceback.print_exception(e)
+            self.panels.set_status(f"**eq 9 program not shown**: {type(e).__name__}: {e}")
 
     def _show_error(self, req, err) -> None:
         if isinstance(err, ImportError):

@@ -74,6 +74,9 @@ class Controls:
         self.show_nodes = g.add_checkbox("Show label field", True)
         self.show_resim = g.add_checkbox("Overlay re-simulated flight", False,
                                          hint="the continuous re-flight (solve_ivp) of the network's alpha history")
+        self.show_program = g.add_checkbox("Show eq 9 program flight", True,
+                                           hint="the [alpha_program] inputs flown on their own (saturated eq 9, "
+                                                "lift-off to the target altitude or burnout): 3D line and plots")
 
     def build_problem(self) -> None:
         """One input per schema field, in folders by vehicle-file table; each mode's network folder has its

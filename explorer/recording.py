@@ -14,7 +14,8 @@ Entities (see docs/RECORDINGS.md):
                    problem, summary (markdown), summary/values (AnyValues), series styles
   layer            world/labels (each layer's labels coloured by p), sweep/reached, sweep/best_p
   flight_time      world/vehicle, flight/* (h_km, V_m_s, gamma_deg, m_kg, alpha_deg, q_kPa,
-                   q_alpha_Pa_rad, q_alpha_limit, mach, thrust_kN, drag_kN), resim/* (re-flight)
+                   q_alpha_Pa_rad, q_alpha_limit, mach, thrust_kN, drag_kN, theta_deg, theta_dot_deg_s,
+                   pitch_rate_limit), resim/* (re-flight)
 The final trajectory's waypoint where it crosses layer j (world/vehicle, flight/*) is also logged at
 layer = j, so the plots are not empty on that timeline.
 """
@@ -34,6 +35,7 @@ import rerun.blueprint as rrb
 from solver import Problem, Solution, mode_of, summary_rows
 from solver.network.layout import S_BETA, S_R
 
+from .panels import attitude, diagnosis_text, envelope_text
 from .scene import EARTH_TEXTURE, VIRIDIS_STOPS, Plane
 
 APPLICATION_ID = "ascent_network"
@@ -54,9 +56,11 @@ FLIGHT_SERIES = (
     ("mach", "mach", 1.0, "Mach"),
     ("thrust_kN", "thrust", 1e-3, "thrust (kN)"),
     ("drag_kN", "drag", 1e-3, "drag (kN)"),
+    ("theta_deg", "theta", 180 / math.pi, "pitch attitude theta (deg)"),
+    ("theta_dot_deg_s", "theta_dot", 180 / math.pi, "pitch rate d theta/dt (deg/s)"),
 )
 RESIM_SERIES = (("h_km", "h", 1e-3), ("V_m_s", "V", 1.0), ("gamma_deg", "gamma", 180 / math.pi),
-                ("m_kg", "m", 1.0), ("alpha_deg", "alpha", 180 / math.pi))
+                ("m_kg", "m", 1.0), ("alpha_deg", "alpha", 180 / math.pi), ("theta_deg", "theta", 180 / math.pi))
 
 NETWORK_COLOUR = (31, 119, 180)
 RESIM_COLOUR = (255, 127, 14, 170)   # drawn thin and see-through: the network line shows where they agree
@@ -205,6 +209,13 @@ def summary_markdown(sol: Solution) -> str:
     if cnt:
         lines += ["", "## Arc counters", "", "| counter | arcs |", "|---|---|"]
         lines += [f"| {k} | {int(v):,} |" for k, v in cnt.items()]
+    verdict = sol.verdict if isinstance(getattr(sol, "verdict", None), dict) else {}
+    if verdict:
+        env = verdict.get("envelope") if isinstance(verdict.get("envelope"), dict) else None
+        lines += ["", "## Verdict", "", f"Reachable envelope: {envelope_text(env)}."]
+        diag = diagnosis_text(verdict.get("diagnosis"))
+        if diag:
+            lines += ["", f"Diagnosis: {diag}"]
     lines += ["", f"Network: {network_name(sol.problem)}. "
               "Scene in km, Earth-centred; `layer` replays the sweep, `flight_time` flies the result."]
     return "\n".join(lines)
@@ -230,7 +241,8 @@ def _summary_values(sol: Solution) -> dict:
 # ------------------------------------------------------------------ blueprint
 def default_blueprint(problem: Problem, timeline: str = "flight_time",
                       beta_range: tuple[float, float] | None = None) -> rrb.Blueprint:
-    """3D view of the flight plane, Figures 2-6 (h, V, m, alpha, q*alpha vs t) and the summary text.
+    """3D view of the flight plane, Figures 2-6 (h, V, m, alpha, q*alpha vs t), the pitch attitude and its
+    rate (with the limit), and the summary text.
 
     The 3D camera looks at the flight plane face-on, framing beta_range (rad; default: the grid's range).
     The time panel opens on `timeline`, following (the cursor at the end: the whole sweep, the whole flight).
@@ -270,6 +282,8 @@ def default_blueprint(problem: Problem, timeline: str = "flight_time",
             plot("thrust and drag (kN)", "flight/thrust_kN", "flight/drag_kN"),
             plot("sweep: labels reached, best p", "sweep/reached", "sweep/best_p"),
             name="more"),
+        plot("pitch attitude theta (deg)", "flight/theta_deg", "resim/theta_deg"),
+        plot("pitch rate d theta/dt (deg/s)", "flight/theta_dot_deg_s", "flight/pitch_rate_limit"),
         grid_columns=2, name="Figures 2-6")
     text = rrb.Tabs(rrb.TextDocumentView(name="Summary", origin="/summary", contents="/summary"),
                     rrb.TextDocumentView(name="Problem", origin="/problem"), name="text")
@@ -359,6 +373,10 @@ class SolveRecorder:
                     static=True)
         rec.log("flight/q_alpha_limit", rr.SeriesLines(colors=[LIMIT_COLOUR, LIMIT_COLOUR], widths=[1, 1],
                                                        names=["+|q*alpha| limit", "-|q*alpha| limit"]), static=True)
+        if prob.constraints.pitch_rate_max is not None:
+            rec.log("flight/pitch_rate_limit", rr.SeriesLines(colors=[LIMIT_COLOUR, LIMIT_COLOUR], widths=[1, 1],
+                                                              names=["+|d theta/dt| limit", "-|d theta/dt| limit"]),
+                    static=True)
         for ent, col, _ in RESIM_SERIES:
             rec.log(f"resim/{ent}", rr.SeriesLines(colors=RESIM_COLOUR, names=f"re-flight: {col}", widths=1),
                     static=True)
@@ -392,6 +410,9 @@ class SolveRecorder:
         """The final trajectory (static line, and per waypoint on flight_time), its re-flight, and the summary."""
         rec, prob, tr = self.rec, self.problem, sol.trajectory
         t = np.asarray(tr.get("t", []), float)
+        if t.size and ("theta" not in tr or "theta_dot" not in tr) and "gamma" in tr and "alpha" in tr:
+            tr = dict(tr)   # a trajectory from an older file: the attitude from gamma + alpha
+            tr["theta"], tr["theta_dot"] = attitude(tr)
         if t.size:
             pts = plane_points(prob, prob.mission.R0 + np.asarray(tr["h"], float), tr["beta"])
             rec.log("world/trajectory", rr.LineStrips3D([pts], colors=NETWORK_COLOUR, radii=rr.Radius.ui_points(2.5),
@@ -418,9 +439,20 @@ class SolveRecorder:
             if layer_j.size:
                 rec.send_columns("flight/q_alpha_limit", columns=limits,
                                  indexes=[rr.TimeColumn("layer", sequence=[layer_j[0], layer_j[-1]])])
+            rate = prob.constraints.pitch_rate_max   # deg/s lines, as the rate is plotted
+            if rate is not None:
+                r_deg = math.degrees(rate)
+                rate_lines = rr.Scalars.columns(scalars=np.array([r_deg, -r_deg, r_deg, -r_deg])).partition([2, 2])
+                rec.send_columns("flight/pitch_rate_limit", columns=rate_lines,
+                                 indexes=[rr.TimeColumn("flight_time", duration=[t[0], t[-1]])])
+                if layer_j.size:
+                    rec.send_columns("flight/pitch_rate_limit", columns=rate_lines,
+                                     indexes=[rr.TimeColumn("layer", sequence=[layer_j[0], layer_j[-1]])])
         fl = sol.resim.get("flight") if isinstance(sol.resim, dict) else None
         if fl and len(fl.get("t", [])):
             ft = np.asarray(fl["t"], float)
+            if "theta" not in fl and "gamma" in fl and "alpha" in fl:
+                fl = dict(fl, theta=np.asarray(fl["gamma"], float) + np.asarray(fl["alpha"], float))
             rec.log("world/resim_flight", rr.LineStrips3D(
                 [plane_points(prob, prob.mission.R0 + np.asarray(fl["h"], float), fl["beta"])],
                 colors=RESIM_COLOUR, radii=rr.Radius.ui_points(1.0)), static=True)

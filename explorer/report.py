@@ -6,7 +6,8 @@ Writes into the report folder:
   comparison.md        the table alone
   trajectories.npz     every method's trajectory and its re-simulation (arrays, SI units)
   fig_h.png, fig_V.png, fig_m.png, fig_alpha.png, fig_q_alpha.png   the paper's Figures 2-6
-  fig_2-6.png          the same five panels side by side (plus gamma)
+  fig_theta.png, fig_theta_dot.png   pitch attitude theta and its rate d theta/dt (with +-pitch_rate_max)
+  fig_2-6.png          the same panels side by side (plus gamma)
   fig_resim.png        each method against its own re-simulation (h, V, gamma)
 How to read them: docs/BASELINES.md.
 """
@@ -22,6 +23,7 @@ import numpy as np
 
 from solver.compare import method_row, run_all
 from solver.model.constants import TARGET_ALTITUDE_TOLERANCE_M as TOL_H_M
+from solver.model.trajectory import pitch_rate
 from solver.network.solution import atomic_write
 
 COLORS = {"network-paper": "tab:red", "network-dynamic": "tab:blue", "GA": "tab:orange", "collocation": "black"}
@@ -93,9 +95,25 @@ def _limits(prob, curves):
     V_hi = max([prob.mission.v_f] + [float(np.nanmax(tr["V"])) for tr in sane]) * 1.1
     h_hi = max([prob.target_altitude] + [float(np.nanmax(tr["h"])) for tr in sane]) * 1.1
     qa = max([prob.constraints.q_alpha_max] + [float(np.nanmax(np.abs(tr["q_alpha"]))) for tr in sane]) * 1.15
+    # Pitch rate: around the limit (a piecewise-constant alpha, e.g. collocation's, steps: its rate spikes).
+    base = math.degrees(prob.constraints.pitch_rate_max) if prob.constraints.pitch_rate_max is not None else 2.0
+    rates = [float(np.nanmax(np.abs(_theta_dot_deg(tr)))) for tr in sane if len(tr["t"]) > 1]
+    rate = max(2.0 * base, min(1.15 * max(rates, default=0.0), 5.0 * base))
+    th_lo = min([-10.0] + [1.1 * float(np.nanmin(np.degrees(_theta(tr)))) for tr in sane])
     return dict(t=(0.0, t_hi), V=(0.0, V_hi / 1e3), h=(-5.0, h_hi / 1e3), m=(0.0, prob.vehicle.liftoff_mass * 1.05 / 1e3),
                 alpha=(-prob.constraints.alpha_max * 1.25 / (math.pi / 180), prob.constraints.alpha_max * 1.25 / (math.pi / 180)),
-                q_alpha=(-qa, qa), gamma=(-10.0, 95.0))
+                q_alpha=(-qa, qa), gamma=(-10.0, 95.0), theta=(th_lo, 95.0), theta_dot=(-rate, rate))
+
+
+def _theta(tr) -> np.ndarray:
+    """rad, the pitch attitude (gamma + alpha for a trajectory without the column)."""
+    return np.asarray(tr["theta"], float) if "theta" in tr else np.asarray(tr["gamma"], float) + np.asarray(tr["alpha"], float)
+
+
+def _theta_dot_deg(tr) -> np.ndarray:
+    """deg/s, d theta/dt over the step from each point to the next."""
+    rate = np.asarray(tr["theta_dot"], float) if "theta_dot" in tr else pitch_rate(tr["t"], _theta(tr))
+    return np.degrees(rate)
 
 
 PANELS = (("h", "altitude h [km]", lambda tr: tr["h"] / 1e3, "Figure 2: altitude"),
@@ -103,7 +121,10 @@ PANELS = (("h", "altitude h [km]", lambda tr: tr["h"] / 1e3, "Figure 2: altitude
           ("m", "mass m [t]", lambda tr: tr["m"] / 1e3, "Figure 4: mass"),
           ("alpha", "angle of attack [deg]", lambda tr: np.degrees(tr["alpha"]), "Figure 5: angle of attack"),
           ("q_alpha", "q alpha [Pa rad]", lambda tr: tr["q_alpha"], "Figure 6: q alpha"),
-          ("gamma", "flight-path angle [deg]", lambda tr: np.degrees(tr["gamma"]), "flight-path angle"))
+          ("gamma", "flight-path angle [deg]", lambda tr: np.degrees(tr["gamma"]), "flight-path angle"),
+          ("theta", "pitch attitude theta [deg]", lambda tr: np.degrees(_theta(tr)), "pitch attitude"),
+          ("theta_dot", "pitch rate d theta/dt [deg/s]", _theta_dot_deg, "pitch rate"))
+FILE_PANELS = ("h", "V", "m", "alpha", "q_alpha", "theta", "theta_dot")   # each also in a file of its own
 
 
 def _draw(ax, key, ylabel, fn, title, prob, curves, lim):
@@ -115,8 +136,8 @@ def _draw(ax, key, ylabel, fn, title, prob, curves, lim):
         label = lab
         if lab == "network-paper" and np.nanmax(t) > lim["t"][1]:
             label += f" (clipped: runs to t = {np.nanmax(t):.3g} s)"
-        if key == "alpha" and lab.startswith("network"):
-            # alpha[k] is held from waypoint k to k+1: draw it as steps
+        if (key == "alpha" and lab.startswith("network")) or key == "theta_dot":
+            # alpha[k] is held, and theta_dot[k] is the rate, from waypoint k to k+1: draw them as steps
             ax.step(t, y, where="post", color=COLORS.get(lab), lw=1.3, label=label)
         else:
             ax.plot(t, y, STYLES.get(lab, "-"), color=COLORS.get(lab), lw=1.6 if lab != "collocation" else 2.0,
@@ -131,6 +152,11 @@ def _draw(ax, key, ylabel, fn, title, prob, curves, lim):
     if key == "alpha":
         for s in (1, -1):
             ax.axhline(s * np.degrees(prob.constraints.alpha_max), color="tab:green", lw=1.0, ls="--")
+    if key == "theta_dot" and prob.constraints.pitch_rate_max is not None:
+        r = math.degrees(prob.constraints.pitch_rate_max)
+        for s in (1, -1):
+            ax.axhline(s * r, color="tab:green", lw=1.0, ls="--")
+        ax.text(lim["t"][0], r, " limit", color="tab:green", fontsize=7, va="bottom")
     if key == "h":
         ax.axhline(prob.target_altitude / 1e3, color="tab:green", lw=0.8, ls="--")
     if key == "V":
@@ -150,7 +176,7 @@ def make_figures(prob, entries: list[dict], out: Path) -> list[Path]:
     curves = _curves(entries)
     lim = _limits(prob, curves)
     paths = []
-    for key, ylabel, fn, title in PANELS[:5]:
+    for key, ylabel, fn, title in (p for p in PANELS if p[0] in FILE_PANELS):
         fig, ax = plt.subplots(figsize=(7.5, 4.6), dpi=110)
         _draw(ax, key, ylabel, fn, title, prob, curves, lim)
         ax.legend(fontsize=7, loc="best")
@@ -159,7 +185,7 @@ def make_figures(prob, entries: list[dict], out: Path) -> list[Path]:
         fig.savefig(p)
         plt.close(fig)
         paths.append(p)
-    fig, axs = plt.subplots(2, 3, figsize=(17, 9), dpi=100)
+    fig, axs = plt.subplots(2, 4, figsize=(22, 9), dpi=100)
     for ax, (key, ylabel, fn, title) in zip(axs.ravel(), PANELS):
         _draw(ax, key, ylabel, fn, title, prob, curves, lim)
     h, l = axs[0, 0].get_legend_handles_labels()

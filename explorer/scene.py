@@ -24,6 +24,7 @@ MIN_FRAME_BETA = 0.05           # rad
 TRAJ_GOOD = (255, 90, 30)
 TRAJ_STALE = (150, 150, 150)    # the last good trajectory while the newest result is not good
 RESIM = (40, 220, 255)
+PROGRAM = (235, 90, 235)        # the eq 9 alpha program flown on its own (solver.model.program)
 NOT_SWEPT = (95, 95, 110)       # nodes of layers the sweep has not reached yet
 UNREACHED = (40, 40, 48)        # nodes the sweep passed without a feasible arc
 ORBIT = (230, 230, 255)
@@ -198,6 +199,9 @@ class SceneView:
         self.traj_good = True
         self.flight: dict | None = None
         self.show_resim = False
+        self.program: dict | None = None   #: the eq 9 program flight's trajectory columns
+        self.program_visible = True
+        self._program_text = "eq 9 program"
         self.show_nodes = True
         self.point_size = 9e3          # m; about one grid spacing at the default grid
         R0 = problem.mission.R0
@@ -216,6 +220,12 @@ class SceneView:
                                                       thickness_units="screen", visible=False)
         self.resim_line = self.scene.add_line_segments("/trajectory/resim", seg, RESIM, thickness=2.5,
                                                        thickness_units="screen", visible=False)
+        self.program_line = self.scene.add_line_segments("/trajectory/program", seg, PROGRAM, thickness=2.5,
+                                                         thickness_units="screen", visible=False)
+        self.program_end = self.scene.add_icosphere("/trajectory/program_end", radius=22e3, color=PROGRAM,
+                                                    visible=False)
+        self.program_label = self.scene.add_label("/trajectory/program_end/label", "eq 9 program", anchor="top-left",
+                                                  visible=False)
         self.staging = self.scene.add_icosphere("/trajectory/staging", radius=30e3, color=(255, 220, 0),
                                                 visible=False)
         self.staging_label = self.scene.add_label("/trajectory/staging/label", "stage 1->2", anchor="bottom-left",
@@ -298,6 +308,30 @@ class SceneView:
             self.traj_good = good
             self._draw_trajectory()
 
+    def show_program(self, traj: dict | None, label: str = "eq 9 program") -> None:
+        """Draw the eq 9 program's flight (None: hide it), labelled at its end point."""
+        with self._lock:
+            self.program = traj
+            self._program_text = label
+            self._draw_program()
+
+    def set_program_visible(self, on: bool) -> None:
+        with self._lock:
+            self.program_visible = bool(on)
+            self._draw_program()
+
+    def _draw_program(self) -> None:
+        tr = self.program
+        with self.server.atomic():
+            if tr is None or len(tr.get("t", ())) < 2:
+                self.program_line.visible = self.program_end.visible = self.program_label.visible = False
+                return
+            xyz = self.plane.xyz(self.plane.R0 + np.asarray(tr["h"], float), tr["beta"], self.k)
+            self.program_line.points = polyline(xyz)
+            self.program_end.position = tuple(xyz[-1])
+            self.program_label.text = self._program_text
+            self.program_line.visible = self.program_end.visible = self.program_label.visible = self.program_visible
+
     def set_stale(self, stale: bool) -> None:
         with self._lock:
             self.traj_good = not stale
@@ -339,6 +373,7 @@ class SceneView:
             self._draw_static()
             self.show_field(positions=True)
             self._draw_trajectory()
+            self._draw_program()
 
     def set_resim_visible(self, on: bool) -> None:
         with self._lock:

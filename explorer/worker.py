@@ -35,7 +35,7 @@ class SolveWorker:
     """
 
     def __init__(self, solve_fn: Callable, *, on_start=None, on_layer=None, on_done=None, finish_fn=None,
-                 debounce_s: float = DEBOUNCE_S):
+                 debounce_s: float = DEBOUNCE_S, name: str = "solve-worker"):
         self._solve_fn = solve_fn
         self._finish_fn = finish_fn
         self._on_start, self._on_layer, self._on_done = on_start, on_layer, on_done
@@ -48,7 +48,7 @@ class SolveWorker:
         self._next_id = 1
         self._last_submit = -float("inf")
         self.completed = 0                  #: results delivered to on_done
-        self._thread = threading.Thread(target=self._loop, name="solve-worker", daemon=True)
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
 
     def start(self) -> None:
         self._thread.start()

@@ -1,7 +1,9 @@
-"""The explorer in real headless Chromium: the 3D canvas draws, a dragged weight slider re-solves."""
+"""The explorer in real headless Chromium: the 3D canvas draws, a dragged weight slider re-solves, a dragged
+alpha-program slider re-flies the eq 9 program (default mode)."""
 from __future__ import annotations
 
 import io
+import math
 import re
 import time
 import urllib.request
@@ -142,3 +144,60 @@ def test_two_tabs_and_a_tab_closed_mid_solve(browser, app):
     assert shown_flight_time(fresh) == shown_flight_time(stay) == want
     fresh.close()
     stay.close()
+
+
+# ------------------------------------------------------------------ the default (dynamic) mode: the eq 9 program
+@pytest.fixture(scope="module")
+def dyn_app(tmp_path_factory):
+    out = tmp_path_factory.mktemp("explorer_dyn_out")
+    args = build_parser().parse_args(["explore", "--port", "0", "--out", str(out)])   # the default mode
+    a = ExplorerApp(start_problem(args), port=0, out=out).start()
+    assert a.wait_idle(300)
+    yield a
+    a.stop()
+
+
+def summary_cell(page, row: str) -> str:
+    """The value cell of the summary row named `row`."""
+    return page.locator("tr", has_text=row).first.locator("td").nth(1).inner_text()
+
+
+def test_dragging_an_alpha_program_slider_reflies_the_eq9_program(browser, dyn_app):
+    app = dyn_app
+    assert app.last_solution.problem.options.mode == "dynamic" and app.program is not None
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("tr:has-text('eq 9 program: gamma error')", timeout=60_000)
+        before = summary_cell(page, "eq 9 program: gamma error")
+        assert before == f"{app.program['figures']['dgamma_deg']:.2f} deg"
+        prog0, a1_0 = app.program, app.controls.fields["alpha_program.alpha_max"].handle.value
+        page.get_by_text("Alpha program (eq 9)", exact=True).first.click()   # the folder opens collapsed
+        label = page.locator("label", has_text="A1, stage-1 amplitude").first
+        label.wait_for(timeout=10_000)
+        root = page.locator(f'[id="{label.get_attribute("for")}"]')
+        root.evaluate("e => e.scrollIntoView({block: 'center'})")
+        thumb = root.locator("[role=slider]").bounding_box()
+        track = root.bounding_box()
+        page.mouse.move(thumb["x"] + thumb["width"] / 2, thumb["y"] + thumb["height"] / 2)
+        page.mouse.down()
+        page.mouse.move(track["x"] + 0.6 * track["width"], thumb["y"] + thumb["height"] / 2, steps=4)
+        page.mouse.up()
+        t_end = time.monotonic() + 60
+        while abs(app.controls.fields["alpha_program.alpha_max"].handle.value - a1_0) < 1.0:
+            assert time.monotonic() < t_end, "the slider drag did not reach the server"
+            time.sleep(0.05)
+        time.sleep(0.5)                                # the drag's last value, then its solve and program flight
+        assert app.wait_idle(120)
+        prog = app.program
+        assert prog is not prog0 and app.last_solution.problem.alpha_program.alpha_max == pytest.approx(
+            math.radians(app.controls.fields["alpha_program.alpha_max"].handle.value))
+        want = f"{prog['figures']['dgamma_deg']:.2f} deg"
+        assert want != before
+        page.wait_for_function(
+            "want => [...document.querySelectorAll('tr')].some(r => r.innerText.includes('eq 9 program: gamma error')"
+            " && r.innerText.includes(want))", arg=want, polling=100, timeout=30_000)
+        assert summary_cell(page, "eq 9 program: V error") == \
+            f"{prog['figures']['dV_m_s']:.1f} m/s ({100 * prog['figures']['dV_rel']:.2f} %)"
+    finally:
+        page.close()

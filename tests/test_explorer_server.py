@@ -200,9 +200,10 @@ def test_resim_overlay_toggle(app):
     has_flight = len(sol.resim.get("flight", {}).get("t", ())) >= 2
     assert app.scene.resim_line.visible == has_flight
     n_series = len(app.panels.plots["h"].series)
-    assert n_series == (3 if has_flight else 2)
+    has_program = app.program is not None and "trajectory" in app.program   # the eq 9 program's curve
+    assert n_series == 2 + has_flight + has_program
     app.controls.show_resim.value = False
-    assert not app.scene.resim_line.visible and len(app.panels.plots["h"].series) == 2
+    assert not app.scene.resim_line.visible and len(app.panels.plots["h"].series) == 2 + has_program
 
 
 # ---------------------------------------------------------------------------------------------- units
@@ -343,3 +344,142 @@ def test_dynamic_start_problem_and_gui_carry_the_rk4_steps(tmp_path):
         assert {k: getattr(d, k) for k in want} == pytest.approx(want)
     finally:
         a.stop()
+
+
+# ---------------------------------------------------------------------------------------------- eq 9 program
+def program_row(a: ExplorerApp, name: str) -> str:
+    """The value cell of an "eq 9 program: name" summary row."""
+    for line in a.panels.summary.content.splitlines():
+        if line.startswith(f"| eq 9 program: {name} |"):
+            return line.split("|")[2].strip()
+    raise AssertionError(f"no 'eq 9 program: {name}' row in the summary")
+
+
+def test_eq9_program_is_flown_drawn_and_summarised(app):
+    prog = app.program
+    assert prog is not None and prog["status"] in ("target_altitude", "burnout"), prog
+    tr = prog["trajectory"]
+    assert {"theta", "theta_dot"} <= set(tr)
+    sc = app.scene
+    assert sc.program_line.visible and sc.program_line.points.shape == (len(tr["t"]) - 1, 2, 3)
+    assert "eq 9 program" in sc.program_label.text and sc.program_label.visible
+    for name in ("V error", "gamma error", "margin", "max pitch rate"):
+        assert program_row(app, name) != ""
+    assert f"{prog['figures']['dV_m_s']:.1f} m/s" in program_row(app, "V error")
+    # the plots carry its curve; the 3D line and the curve hide together
+    assert any(s["label"] == "eq 9 program" for s in app.panels.plots["alpha"].series)
+    app.controls.show_program.value = False
+    assert not sc.program_line.visible and not any(s["label"] == "eq 9 program" for s in app.panels.plots["alpha"].series)
+    app.controls.show_program.value = True
+    assert sc.program_line.visible
+
+
+def test_an_alpha_program_slider_reflies_the_program_and_a_weight_does_not(app):
+    first = app.program
+    before = app.scene.program_line.points.copy()
+    field(app, "alpha_program.alpha_max").value = 2.0            # deg: A1
+    assert app.wait_idle(60)
+    prog = app.program
+    assert prog is not first and app.last_solution.problem.alpha_program.alpha_max == pytest.approx(math.radians(2.0))
+    assert prog["figures"]["final_gamma_deg"] != pytest.approx(first["figures"]["final_gamma_deg"])
+    assert not np.array_equal(before, app.scene.program_line.points)
+    assert f"{prog['figures']['dgamma_deg']:.2f} deg" == program_row(app, "gamma error")
+    field(app, "weights.W_t").value = 0.3                        # the program does not depend on the weights
+    assert app.wait_idle(60) and app.program is prog
+    # With auto re-solve off an alpha-program slider still re-flies the program, without a solve.
+    app.controls.auto.value = False
+    req = app.last_request_id
+    field(app, "alpha_program.time_constant").value = 30.0
+    assert app.wait_idle(60)
+    assert app.last_request_id == req and app.program is not prog
+    assert app.program["figures"]["final_time_s"] != pytest.approx(prog["figures"]["final_time_s"])
+    app.controls.auto.value = True
+
+
+def test_a_failing_program_flight_is_a_summary_row_not_a_crash(app, monkeypatch):
+    def boom(problem, on_layer=None, cancel=None):
+        raise RuntimeError("integrator exploded")
+    monkeypatch.setattr(app.program_worker, "_solve_fn", boom)
+    field(app, "alpha_program.vertical_time").value = 7.0
+    assert app.wait_idle(60)
+    assert "not flown: RuntimeError: integrator exploded" in app.panels.summary.content
+    assert not app.scene.program_line.visible
+    assert app.last_solution.status in ("optimal", "tolerance_not_met", "unreachable") and responsive(app)
+    monkeypatch.undo()
+    field(app, "alpha_program.vertical_time").value = 5.0
+    assert app.wait_idle(60) and "trajectory" in app.program and app.scene.program_line.visible
+
+
+def test_pitch_plots_with_and_without_the_limit(app):
+    sol = app.shown_solution
+    th, rate = app.panels.plots["theta"], app.panels.plots["theta_dot"]
+    np.testing.assert_allclose(th.data[1], np.degrees(sol.trajectory["theta"]))
+    np.testing.assert_allclose(rate.data[1], np.degrees(sol.trajectory["theta_dot"]))
+    lim = math.degrees(sol.problem.constraints.pitch_rate_max)
+    limits = [d for d, s in zip(rate.data, rate.series) if "limit" in s["label"]]
+    assert len(limits) == 2 and sorted(float(d[0]) for d in limits) == pytest.approx([-lim, lim])
+    app.controls.fields["constraints.pitch_rate_max"].set(None)    # off: no limit lines
+    assert app.request_solve() is not None and app.wait_idle(60)
+    assert app.shown_solution.problem.constraints.pitch_rate_max is None
+    assert not any("limit" in s["label"] for s in app.panels.plots["theta_dot"].series)
+
+
+def test_verdict_and_envelope_plot(app):
+    sol = app.last_solution
+    env = sol.verdict["envelope"]
+    assert "verdict" in app.panels.verdict.content and sol.status in app.panels.verdict.content
+    x, vmax, vmin = (np.asarray(d) for d in app.panels.envelope.data[:3])
+    assert np.all(np.diff(x) >= 0) and np.nanmax(vmax) == pytest.approx(max(env["V_max"]))
+    assert np.nanmin(vmin) == pytest.approx(min(env["V_min"]))
+    tgt = np.asarray(app.panels.envelope.data[4])
+    assert np.nanmax(tgt) == pytest.approx(env["target_V"]) and x[np.nanargmax(tgt)] == pytest.approx(env["target_gamma_deg"])
+    y0, y1 = app.panels.envelope.scales["y"]["range"]
+    assert y0 < min(env["V_min"]) and y1 > env["target_V"]
+
+
+def test_verdict_shapes_never_crash():
+    """Odd or missing verdict keys (an older file, a new diagnosis shape) are shown, not raised."""
+    from explorer.panels import diagnosis_text, envelope_plot, envelope_text
+    assert envelope_text(None) == "no reachable envelope in this result"
+    assert "outside" in envelope_text({"inside": False}) and "inside" in envelope_text({"inside": True, "labels": 3})
+    assert diagnosis_text(None) == diagnosis_text([]) == ""
+    d = [{"limit": "q_alpha_max", "label": "q*alpha limit", "binding": True, "factor": 3.0, "value": "9000 Pa rad"},
+         {"limit": "pitch_rate_max", "label": "pitch-rate limit", "binding": False, "tried": [2.0, 4.0]}, "plain"]
+    assert diagnosis_text(d) == ("q*alpha limit x3 (9000 Pa rad): reachable; pitch-rate limit: not binding "
+                                 "(tried x2, x4); plain")
+    assert diagnosis_text({"a": 1}) == "a: 1"
+    for env in (None, {}, {"gamma_deg": [1.0, 2.0], "V_min": [5.0], "V_max": [6.0, None]},
+                {"gamma_deg": [], "target_V": 7.0e3, "target_gamma_deg": 0.0}):
+        data, series, scales = envelope_plot(env, env)
+        assert len(data) == len(series) and len({len(d) for d in data}) == 1
+        assert all(math.isfinite(v) for v in (*scales["x"]["range"], *scales["y"]["range"]))
+
+
+def test_fly_program_rk4_matches_solve_ivp():
+    """solver.model.program: the Numba RK4 flight against the solve_ivp reference (rtol 1e-10)."""
+    from solver.model.program import fly_program
+    prob = default_problem()
+    a, b = fly_program(prob), fly_program(prob, method="solve_ivp")
+    assert a["status"] == b["status"] == "target_altitude"
+    fa, fb = a["figures"], b["figures"]
+    assert fa["final_V_m_s"] == pytest.approx(fb["final_V_m_s"], abs=0.05)
+    assert fa["final_gamma_deg"] == pytest.approx(fb["final_gamma_deg"], abs=1e-3)
+    assert fa["final_time_s"] == pytest.approx(fb["final_time_s"], abs=1e-3)
+    assert fa["stage2_propellant_left_kg"] == pytest.approx(fb["stage2_propellant_left_kg"], abs=0.05)
+    assert fa["final_altitude_m"] == pytest.approx(prob.target_altitude, abs=1e-3)
+    # eq 9 restarts at 0 at t1: the attitude steps there, doubled point, rate from the neighbours
+    t1 = prob.mission.t0 + prob.vehicle.t1
+    for r in (a, b):
+        tr = r["trajectory"]
+        k = np.flatnonzero(tr["t"] == t1)
+        assert k.size == 2 and tr["m"][k[0]] - tr["m"][k[1]] == pytest.approx(prob.vehicle.stages[0].inert_mass)
+        assert r["figures"]["staging_attitude_step_deg"] == pytest.approx(fa["staging_attitude_step_deg"], abs=1e-6)
+        assert np.all(np.isfinite(tr["theta_dot"]))
+    ap = prob.alpha_program
+    e1 = math.exp(-(t1 - ap.vertical_time) / ap.time_constant)
+    assert fa["staging_attitude_step_deg"] == pytest.approx(math.degrees(4 * ap.alpha_max * e1 * (1 - e1)), rel=1e-5)
+    # the largest rate, at t0 where eq 9 starts: d alpha/dt = -4 A1 / tau (gamma is still 90 deg)
+    assert fa["max_pitch_rate_deg_s"] == pytest.approx(math.degrees(4 * ap.alpha_max / ap.time_constant), rel=0.01)
+    # burnout below a target it cannot reach
+    low = fly_program(prob.replace(mission={"h_f": 2.0e6}))
+    assert low["status"] == "burnout" and low["figures"]["final_time_s"] == pytest.approx(prob.mission.t0 + prob.vehicle.t2)

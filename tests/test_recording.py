@@ -1,6 +1,7 @@
 """Rerun recordings: write a small solve to .rrd, read it back with rerun.chunk.RrdReader, verify it."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 
@@ -27,7 +28,8 @@ from solver.network.layout import S_BETA, S_R
 SMALL = dict(grid={"m": 200, "n": 30, "K": 30}, options={"mode": "paper"})
 STATIC_ENTITIES = {"/world", "/world/earth", "/world/grid/nodes", "/world/target_orbit", "/world/launch_site",
                    "/world/trajectory", "/world/resim_flight", "/problem", "/summary", "/summary/values"}
-TEMPORAL_ENTITIES = ({"/world/labels", "/world/vehicle", "/sweep/reached", "/flight/q_alpha_limit"}
+TEMPORAL_ENTITIES = ({"/world/labels", "/world/vehicle", "/sweep/reached", "/flight/q_alpha_limit",
+                      "/flight/pitch_rate_limit"}
                      | {f"/flight/{e}" for e, *_ in R.FLIGHT_SERIES} | {f"/resim/{e}" for e, *_ in R.RESIM_SERIES})
 
 
@@ -189,6 +191,33 @@ def test_flight_scalars_in_si_after_unit_conversion(streamed):
     np.testing.assert_allclose([math.radians(v[0]) for v in a], tr["alpha"], atol=1e-15)
 
 
+def test_pitch_attitude_and_rate_with_the_limit(streamed):
+    """theta (deg) and d theta/dt (deg/s) per waypoint, the +-pitch_rate_max lines, and the re-flight's theta."""
+    sol, rrd = streamed["sol"], streamed["rrd"]
+    tr = sol.trajectory
+    _, th = rrd.rows("/flight/theta_deg", "Scalars:scalars", "flight_time")
+    np.testing.assert_allclose([v[0] for v in th], np.degrees(tr["theta"]))
+    _, rate = rrd.rows("/flight/theta_dot_deg_s", "Scalars:scalars", "flight_time")
+    np.testing.assert_allclose([v[0] for v in rate], np.degrees(tr["theta_dot"]))
+    times, lim = rrd.rows("/flight/pitch_rate_limit", "Scalars:scalars", "flight_time")
+    r = math.degrees(sol.problem.constraints.pitch_rate_max)
+    assert len(times) == 2 and all(sorted(v) == pytest.approx([-r, r]) for v in lim)
+    fl = sol.resim["flight"]
+    _, rth = rrd.rows("/resim/theta_deg", "Scalars:scalars", "flight_time")
+    np.testing.assert_allclose([v[0] for v in rth], np.degrees(fl["gamma"] + fl["alpha"]))
+    _, texts = rrd.rows("/summary", "TextDocument:text")
+    text = texts[-1][0] if isinstance(texts[-1], list) else texts[-1]
+    assert "## Verdict" in text and "Reachable envelope" in text
+
+
+def test_no_pitch_rate_limit_lines_when_it_is_off(streamed, tmp_path):
+    sol = streamed["sol"]
+    off = dataclasses.replace(sol, problem=sol.problem.replace(constraints={"pitch_rate_max": None}))
+    rrd = Rrd(R.record_solution(off, tmp_path / "off.rrd"))
+    assert "/flight/pitch_rate_limit" not in rrd.by_entity
+    assert rrd.rows("/flight/theta_deg", "Scalars:scalars", "flight_time")[0]
+
+
 def test_waypoints_are_also_on_the_layer_timeline(streamed):
     sol = streamed["sol"]
     times, vals = streamed["rrd"].rows("/flight/V_m_s", "Scalars:scalars", "layer")
@@ -333,7 +362,8 @@ def test_dynamic_mode_recording(tmp_path):
     lt, hl = rrd.rows("/flight/h_km", "Scalars:scalars", "layer")
     assert lt == list(range(len(lt))) and len(lt) == len(sol.path)
     radii_km = mode_of(prob).layer_radii(prob)[: len(lt)] / 1e3
-    assert np.all(np.asarray([v[0] for v in hl]) + prob.mission.R0 / 1e3 >= radii_km - 1e-6)
+    # at or above each layer, to layer_crossings' relative tolerance (1e-9 of the radius: ~6 mm)
+    assert np.all(np.asarray([v[0] for v in hl]) + prob.mission.R0 / 1e3 >= radii_km * (1 - 1e-9) - 1e-6)
     assert rrd_verify(path).returncode == 0
 
 

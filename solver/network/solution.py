@@ -155,6 +155,9 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
         ("max q", f(s.get("max_q_pa", math.nan) / 1e3, ".2f") + " kPa"),
         ("max |q alpha|", f(s.get("max_q_alpha", math.nan), ".0f") + " Pa rad (limit "
          + f(sol.problem.constraints.q_alpha_max, ".0f") + ")"),
+        ("max |d theta/dt|", f(s.get("max_pitch_rate_deg_s"), ".3f") + " deg/s (limit "
+         + ("off" if sol.problem.constraints.pitch_rate_max is None
+            else f(math.degrees(sol.problem.constraints.pitch_rate_max), ".2f")) + ")"),
         ("re-sim final dV", f(r.get("final_dV_m_s"), ".2f") + " m/s (" + f(100 * r.get("final_dV_rel", math.nan), ".3f")
          + " %)"),
         ("re-sim final dh / dgamma", f(r.get("final_dh_m", math.nan) / 1e3, ".3f") + " km / "
@@ -165,4 +168,18 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
         ("arcs evaluated", f(s.get("arcs_evaluated"), ",d")),
         ("arcs per second", f(s.get("arcs_per_s", math.nan) / 1e6, ".1f") + " M/s"),
         ("labels reached", f(s.get("labels_reached"), ",d")),
-    ]
+    ] + _verdict_rows(sol)
+
+
+def _verdict_rows(sol: Solution) -> list[tuple[str, str]]:
+    """The envelope and, for a target it misses, the verdict's evidence."""
+    from .envelope import describe
+    v = sol.verdict or {}
+    rows = []
+    if "envelope" in v:
+        rows.append(("reachable envelope", describe(v["envelope"])))
+    if "second_grid" in v:
+        rows.append(("second grid", v["second_grid"]["grid"] + ": " + describe(v["second_grid"]["envelope"])))
+    if "binding" in v:
+        rows.append(("binding limits", v["binding"]))
+    return rows

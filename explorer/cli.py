@@ -138,28 +138,9 @@ def _print_polish(prob, sol, co, file) -> None:
 
 def _save_polish(prob, co, out: Path) -> dict:
     """polished.json (status, summary, runs, re-simulation, control history) and polished.csv (trajectory)."""
-    import csv
-    import io
-
-    import math
-
-    import numpy as np
-
     from solver.model.trajectory import TRAJECTORY_COLUMNS, UNITS
-    from solver.network.solution import atomic_write
+    from solver.network.solution import atomic_write, jsonable, trajectory_csv
 
-    def plain(x):   # JSON values: arrays as lists, non-finite floats as null
-        if isinstance(x, dict):
-            return {str(k): plain(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple, np.ndarray)):
-            return [plain(v) for v in x]
-        if isinstance(x, (bool, np.bool_)):
-            return bool(x)
-        if isinstance(x, np.integer):
-            return int(x)
-        if isinstance(x, (float, np.floating)):
-            return float(x) if math.isfinite(float(x)) else None
-        return x
     res = {k: v for k, v in co.resim.items() if k != "flight"}
     data = dict(status=co.status, success=co.success, guess=co.guess, formulation=co.formulation, t_f=co.t_f,
                 wall_time_s=co.wall_time_s, iterations=co.iterations, n_intervals=co.n_intervals,
@@ -168,15 +149,8 @@ def _save_polish(prob, co, out: Path) -> dict:
                            iterations=r.iterations, stages=r.stages) for r in co.runs],
                 knots=co.knots, theta=co.theta, pitch_rate=co.pitch_rate, alpha=co.alpha, units=UNITS,
                 trajectory={k: co.trajectory[k] for k in TRAJECTORY_COLUMNS if k in co.trajectory})
-    paths = dict(json=atomic_write(out / "polished.json", json.dumps(plain(data), indent=1)))
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    cols = [c for c in TRAJECTORY_COLUMNS if c in co.trajectory]
-    w.writerow([f"{c} [{UNITS[c]}]" for c in cols])
-    for row in zip(*(co.trajectory[c] for c in cols)):
-        w.writerow([repr(float(x)) for x in row])
-    paths["csv"] = atomic_write(out / "polished.csv", buf.getvalue())
-    return paths
+    return dict(json=atomic_write(out / "polished.json", json.dumps(jsonable(data), indent=1)),
+                csv=atomic_write(out / "polished.csv", trajectory_csv(co.trajectory)))
 
 
 def cmd_explore(args) -> int:

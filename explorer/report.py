@@ -24,7 +24,7 @@ import numpy as np
 from solver.compare import method_row, run_all
 from solver.model.constants import TARGET_ALTITUDE_TOLERANCE_M as TOL_H_M
 from solver.model.trajectory import pitch_rate
-from solver.network.solution import atomic_write
+from solver.network.solution import atomic_write, jsonable
 
 COLORS = {"network-paper": "tab:red", "network-dynamic": "tab:blue", "GA": "tab:orange", "collocation": "black"}
 STYLES = {"network-paper": "-", "network-dynamic": "-", "GA": "--", "collocation": ":"}
@@ -226,19 +226,7 @@ def make_figures(prob, entries: list[dict], out: Path) -> list[Path]:
 # Files
 
 def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items() if k != "flight"}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
-    return x
+    return jsonable(x, drop=("flight",))
 
 
 def details(prob, entries: list[dict]) -> dict:

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from solver import default_problem
-from solver.baselines.common import initial_state, resimulate_baseline
+from solver.baselines.common import resimulate_baseline
+from solver.model.simulate import initial_state
 from solver.model.constants import DEFAULT_GAMMA_TOLERANCE_RAD as TOL_GAMMA_RAD
 from solver.model.constants import DEFAULT_SPEED_TOLERANCE as TOL_V_REL
 from solver.baselines.fastsim import NR, R_M, R_R, R_STATUS, R_T, R_V, ST_TARGET, core_tables, rk4_program

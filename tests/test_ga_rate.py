@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from solver import default_problem
-from solver.baselines.common import initial_state, resimulate_baseline
+from solver.baselines.common import resimulate_baseline
+from solver.model.simulate import initial_state
 from solver.baselines.fastsim import R_MAXALPHA, R_MAXQA, R_MAXRATE, R_STATUS, R_T, R_V, ST_TARGET
 from solver.baselines.ga import flight, run_ga
 from solver.model.physics import alpha_program_v

@@ -28,8 +28,8 @@ import numpy as np
 from ..model.params import pack
 from ..model.physics import atmosphere_v
 from ..model.problem import Problem
-from ..model.simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, fly
-from .common import initial_state, resimulate_baseline, terminal_summary, trajectory_from_states
+from ..model.simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, fly, initial_state
+from .common import resimulate_baseline, terminal_summary, trajectory_from_states
 
 DEGREE = 3                   # collocation points per interval (Radau)
 N1_DEFAULT = 120             # intervals in phase 1 (stage 1, fixed 81.9 s)

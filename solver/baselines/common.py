@@ -12,12 +12,6 @@ from ..model.simulate import divergence, flight_arrays, fly
 from ..model.trajectory import build_trajectory, stage2_propellant_left
 
 
-def initial_state(problem: Problem) -> np.ndarray:
-    """y0 = (V, gamma, m, r, beta) at lift-off."""
-    mi = problem.mission
-    return np.array([mi.initial_speed, mi.gamma0, problem.vehicle.liftoff_mass, mi.R0 + mi.h0, mi.beta0])
-
-
 def within_target(problem: Problem, h: float, V: float, gamma: float) -> bool:
     """Whether a final state (h m, V m/s, gamma rad) is on the target: within TARGET_ALTITUDE_TOLERANCE_M of
     its altitude and within the problem's speed and flight-path tolerances (Problem.tolerances)."""

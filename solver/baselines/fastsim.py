@@ -26,6 +26,7 @@ from numba import njit
 from ..model.constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
 from ..model.params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_DROP1, P_R0, P_RATE, P_T1, P_T2
 from ..model.physics import alpha_program, atmosphere, eom, stage_at
+from ..model.program import ST_BURNOUT, ST_IMPACT, ST_STALLED, ST_TARGET
 
 
 def core_tables(tab) -> tuple:
@@ -34,12 +35,7 @@ def core_tables(tab) -> tuple:
             tab.aero_cd)
 
 
-# Status codes of `rk4_program`.
-ST_TARGET = 0       # reached h_stop
-ST_BURNOUT = 1      # reached t2 below h_stop
-ST_IMPACT = 2
-ST_STALLED = 3
-STATUS_NAMES = ("target_altitude", "burnout", "impact", "stalled")
+# Status codes of `rk4_program`: those of the eq 9 program flight (reached h_stop, t2 below it, impact, stalled).
 
 # Columns of the per-individual result row of `rk4_batch`. R_MAXQA and R_MAXALPHA use the flown alpha
 # (theta - gamma) at every step end; R_MAXRATE is the largest |d theta/dt| of a step (rad/s; inf if theta

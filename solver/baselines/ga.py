@@ -27,11 +27,12 @@ import numpy as np
 from ..model.constants import DEG, TARGET_ALTITUDE_TOLERANCE_M
 from ..model.params import P_T2, pack
 from ..model.problem import Problem
-from ..model.simulate import PiecewiseAttitude
+from ..model.program import ST_TARGET, STATUS_NAMES
+from ..model.simulate import PiecewiseAttitude, initial_state
 from ..model.trajectory import build_trajectory
-from .common import initial_state, resimulate_baseline, terminal_summary
+from .common import resimulate_baseline, terminal_summary
 from .fastsim import (NR, REC_THETA, core_tables, R_GAMMA, R_M, R_MAXALPHA, R_MAXQ, R_MAXQA, R_MAXRATE, R_R,
-                      R_STATUS, R_T, R_V, ST_TARGET, STATUS_NAMES, rk4_batch, rk4_program)
+                      R_STATUS, R_T, R_V, rk4_batch, rk4_program)
 
 #: Design variables: (t0 = vertical_time s, alpha_max = A1 rad, time_constant s, stage-2 amplitude A2 rad).
 VAR_NAMES = ("vertical_time_s", "alpha_max_rad", "time_constant_s", "stage2_amplitude_rad")

@@ -22,7 +22,7 @@ from .constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
 from .params import P_AP_T0, P_DROP1, P_R0, P_T1, P_T2, pack
 from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
 from .problem import Problem
-from .simulate import ProgramAlpha, fly
+from .simulate import ProgramAlpha, fly, initial_state
 from .trajectory import build_trajectory, terminal_figures
 
 PROGRAM_STEP_S = 0.1            # s, RK4 step (the final states agree with solve_ivp within ~0.01 m/s)
@@ -34,12 +34,6 @@ STATUS_NAMES = ("target_altitude", "burnout", "impact", "stalled")
 #: fly()'s end states, under this module's names ("ok": it flew to the end time, stage-2 burnout).
 FLY_STATUS = {"target_altitude": "target_altitude", "ok": "burnout", "impact": "impact", "stalled": "stalled",
               "failed": "failed"}
-
-
-def initial_state(problem: Problem) -> np.ndarray:
-    """y0 = (V, gamma, m, r, beta) at lift-off."""
-    mi = problem.mission
-    return np.array([mi.initial_speed, mi.gamma0, problem.vehicle.liftoff_mass, mi.R0 + mi.h0, mi.beta0])
 
 
 # ------------------------------------------------------------------ the Numba flight

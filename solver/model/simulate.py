@@ -27,6 +27,12 @@ def saturate(alpha: float, r: float, V: float, P: np.ndarray, tab: Tables) -> fl
     return max(-lim, min(lim, alpha))
 
 
+def initial_state(problem: Problem) -> np.ndarray:
+    """y0 = (V, gamma, m, r, beta) at lift-off."""
+    mi = problem.mission
+    return np.array([mi.initial_speed, mi.gamma0, problem.vehicle.liftoff_mass, mi.R0 + mi.h0, mi.beta0])
+
+
 class PiecewiseAlpha:
     """alpha[k] held on [t[k], t[k+1]); optionally saturated at the q*alpha boundary (dynamic mode)."""
 

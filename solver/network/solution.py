@@ -14,6 +14,7 @@ import numpy as np
 
 from ..model.problem import Problem
 from ..model.trajectory import TRAJECTORY_COLUMNS, UNITS
+from .envelope import describe
 
 STATUSES = ("optimal", "unreachable", "tolerance_not_met", "infeasible", "cancelled")
 
@@ -35,19 +36,34 @@ def atomic_write(path: str | Path, data: bytes | str) -> Path:
     return path
 
 
-def _jsonable(x):
+def jsonable(x, drop: tuple = ()):
+    """x as JSON values: arrays as lists, numpy scalars as Python ones, non-finite floats as null; dict keys
+    in drop are left out at every depth."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v, drop) for k, v in x.items() if k not in drop}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v, drop) for v in x]
     if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
+        return jsonable(x.tolist(), drop)
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
     if isinstance(x, (np.integer,)):
         return int(x)
     if isinstance(x, (float, np.floating)):
         x = float(x)
         return x if math.isfinite(x) else None
     return x
+
+
+def trajectory_csv(traj: dict) -> str:
+    """A trajectory's columns (TRAJECTORY_COLUMNS order, those present) as CSV text, headers with units."""
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    cols = [c for c in TRAJECTORY_COLUMNS if c in traj]
+    w.writerow([f"{c} [{UNITS[c]}]" for c in cols])
+    for row in zip(*(np.asarray(traj[c]) for c in cols)):
+        w.writerow([repr(float(x)) for x in row])
+    return buf.getvalue()
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +94,7 @@ class Solution:
     # -------------------------------------------------------------- files
     def to_json_dict(self) -> dict:
         res = {k: v for k, v in self.resim.items() if k != "flight"}
-        return _jsonable(dict(status=self.status, message=self.message, summary=self.summary, resim=res,
+        return jsonable(dict(status=self.status, message=self.message, summary=self.summary, resim=res,
                               trajectory={k: self.trajectory[k] for k in TRAJECTORY_COLUMNS if k in self.trajectory},
                               units=UNITS, path=self.path, problem=self.problem.to_dict(), verdict=self.verdict))
 
@@ -86,13 +102,7 @@ class Solution:
         return atomic_write(path, json.dumps(self.to_json_dict(), indent=1))
 
     def to_csv(self, path: str | Path) -> Path:
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        cols = [c for c in TRAJECTORY_COLUMNS if c in self.trajectory]
-        w.writerow([f"{c} [{UNITS[c]}]" for c in cols])
-        for row in zip(*(np.asarray(self.trajectory[c]) for c in cols)):
-            w.writerow([repr(float(x)) for x in row])
-        return atomic_write(path, buf.getvalue())
+        return atomic_write(path, trajectory_csv(self.trajectory))
 
     def to_npz(self, path: str | Path) -> Path:
         arrays = {f"traj_{k}": np.asarray(v) for k, v in self.trajectory.items()}
@@ -173,7 +183,6 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
 
 def _verdict_rows(sol: Solution) -> list[tuple[str, str]]:
     """The envelope and, for a target it misses, the verdict's evidence."""
-    from .envelope import describe
     v = sol.verdict or {}
     rows = []
     if "envelope" in v:

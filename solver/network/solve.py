@@ -104,6 +104,6 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
     sol = Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
                    labels=labels, parent=parent, positions=pos, path=ids, verdict=evidence)
     if verdict and model.diagnosable and status in ("tolerance_not_met", "infeasible"):
-        sol = settle(problem, sol, lambda p: solve(p, verdict=False), model.settings, model.layers_field)
+        sol = settle(problem, sol, lambda p: solve(p, verdict=False), type(model))
         sol.summary.update(total_time_s=time.perf_counter() - t0, verdict_time_s=time.perf_counter() - t0 - t_total)
     return sol

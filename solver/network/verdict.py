@@ -25,25 +25,9 @@ RELAXATIONS = (
     ("propellant", "propellant (both stages)", (1.1, 1.25, 1.5)),
 )
 ALPHA_MAX_CAP_RAD = math.radians(60.0)   # a relaxed alpha_max stays inside the aero tables' span
-# The second grid against the one solved: layers, gamma bins, speed bin width, controls, label cap.
-COARSE_LAYERS, COARSE_BINS, COARSE_SPEED, COARSE_CONTROLS, COARSE_LABELS = 0.5, 0.375, 1.5, 0.5, 0.5
-# A second grid coarser than this tells little about reachability: the floors (or the grid solved, if smaller).
-MIN_LAYERS, MIN_GAMMA_BINS, MIN_CONTROLS = 30, 64, 7
-FINE_LAYERS, FINE_BINS, FINE_SPEED, FINE_LABELS = 1.5, 2.0, 0.5, 2.0   # the grid tried when the target is inside
-
-
-def scaled_grid(problem: Problem, settings: str, layers: str, layer_f: float, bin_f: float, speed_f: float,
-                label_f: float = 1.0, control_f: float = 1.0) -> Problem:
-    """The problem on a grid scaled from its own (the dynamic settings' layers, bins, controls and label cap)."""
-    d = getattr(problem, settings)
-    n = getattr(d, layers)
-    kw = {layers: max(min(n, MIN_LAYERS), int(round(n * layer_f)))}
-    if hasattr(d, "gamma_bins"):
-        nc = max(min(d.n_controls, MIN_CONTROLS), int(round(d.n_controls * control_f)) | 1)   # odd: alpha = 0 stays
-        nb = max(min(d.gamma_bins, MIN_GAMMA_BINS), int(round(d.gamma_bins * bin_f)))
-        kw.update(gamma_bins=nb, n_controls=nc, speed_bin=problem.speed_bin * speed_f,
-                  max_labels=max(50, int(round(d.max_labels * label_f))))
-    return problem.replace(**{settings: kw})
+#: The second grid against the one solved (ArcModel.rescaled factors), and the one tried when the target is inside.
+COARSE = dict(layers=0.5, bins=0.375, speed=1.5, controls=0.5, labels=0.5)
+FINE = dict(layers=1.5, bins=2.0, speed=0.5, labels=2.0)
 
 
 def _upper(key: str, cap: float = math.inf) -> float:
@@ -71,17 +55,11 @@ def relaxed(problem: Problem, name: str, f: float) -> Problem | None:
     return problem.replace(vehicle=dataclasses.replace(v, stages=stages))
 
 
-def _quiet(problem: Problem) -> Problem:
-    """No re-simulation and no terminal refinement: the envelope is what the evidence needs."""
-    p = problem.replace(options=dict(resimulate=False))
-    return p.replace(dynamic=dict(refine_arcs=0)) if problem.options.mode == "dynamic" else p
-
-
 def reachable(sol) -> bool:
     return sol.status == "optimal" or bool(sol.verdict.get("envelope", {}).get("inside"))
 
 
-def binding_limits(problem: Problem, solve_fn: Callable) -> list[dict]:
+def binding_limits(problem: Problem, solve_fn: Callable, mode) -> list[dict]:
     """Each limit's relaxation on `problem` (already the coarse grid): the smallest factor that reaches the target.
 
     The largest factor is tried first; a limit whose largest relaxation does not reach the target is not
@@ -94,11 +72,11 @@ def binding_limits(problem: Problem, solve_fn: Callable) -> list[dict]:
             note = "off" if relaxed(problem, name, 1.0) is None else "at the top of its range"
             out.append(dict(limit=name, label=label, binding=False, note=note))
             continue
-        top = solve_fn(_quiet(relaxed(problem, name, factors[-1])))
+        top = solve_fn(mode.evidence(relaxed(problem, name, factors[-1])))
         row = dict(limit=name, label=label, binding=False, tried=list(factors))
         if reachable(top):
             for f in factors:
-                sol = top if f == factors[-1] else solve_fn(_quiet(relaxed(problem, name, f)))
+                sol = top if f == factors[-1] else solve_fn(mode.evidence(relaxed(problem, name, f)))
                 if reachable(sol):
                     row.update(binding=True, factor=f, status=sol.status, value=_value(relaxed(problem, name, f), name))
                     break
@@ -120,50 +98,43 @@ def _value(problem: Problem, name: str) -> str:
 def binding_text(rows: list[dict]) -> str:
     named = [f"{r['label']} x{r['factor']:g} ({r['value']})" for r in rows if r.get("binding")]
     if not named:
-        return "no single limit relaxed alone (up to x3 q*alpha, x2 alpha_max, x4 pitch rate, x1.5 propellant) reaches it"
+        tried = ", ".join(f"x{factors[-1]:g} {label}" for _, label, factors in RELAXATIONS)
+        return f"no single limit relaxed alone (up to {tried}) reaches it"
     return "reachable with " + "; or ".join(named)
 
 
-def settle(problem: Problem, sol, solve_fn: Callable, settings: str, layers: str):
+def settle(problem: Problem, sol, solve_fn: Callable, mode):
     """The final Solution for a solve whose goal missed the tolerances (status tolerance_not_met or infeasible).
 
     Target inside the envelope: the finer grid's solution if it meets the tolerances, else sol with the
     finer grid named. Target outside it: a second, coarser grid; outside there too, status `unreachable`
-    with both envelopes and the binding limits in sol.verdict.
+    with both envelopes and the binding limits in sol.verdict. mode: the problem's ArcModel class (its
+    rescaled, evidence and grid_text).
     """
     env = sol.verdict["envelope"]
     verdict = dict(sol.verdict)
     if env["inside"]:
-        fine = scaled_grid(problem, settings, layers, FINE_LAYERS, FINE_BINS, FINE_SPEED, FINE_LABELS)
+        fine = mode.rescaled(problem, **FINE)
         fsol = solve_fn(fine)
-        grid = _grid_text(fine, settings, layers)
+        grid = mode.grid_text(fine)
         if fsol.status == "optimal":
-            fv = dict(fsol.verdict, refined_from=_grid_text(problem, settings, layers))
+            fv = dict(fsol.verdict, refined_from=mode.grid_text(problem))
             return dataclasses.replace(fsol, verdict=fv, message=f"{fsol.message}; on a finer grid ({grid}): the "
                                        f"documented grid's labels surrounded the target but none met the tolerances")
         verdict["finer_grid"] = dict(grid=grid, status=fsol.status, envelope=fsol.verdict["envelope"])
         msg = (f"{sol.message}. The target lies inside the reachable envelope but no label meets the tolerances, "
                f"also on a finer grid ({grid}); refine the grid further")
         return dataclasses.replace(sol, verdict=verdict, message=msg)
-    coarse = scaled_grid(problem, settings, layers, COARSE_LAYERS, COARSE_BINS, COARSE_SPEED, COARSE_LABELS,
-                         COARSE_CONTROLS)
-    csol = solve_fn(_quiet(coarse))
+    coarse = mode.rescaled(problem, **COARSE)
+    csol = solve_fn(mode.evidence(coarse))
     cenv = csol.verdict["envelope"]
-    verdict["second_grid"] = dict(grid=_grid_text(coarse, settings, layers), status=csol.status, envelope=cenv)
+    verdict["second_grid"] = dict(grid=mode.grid_text(coarse), status=csol.status, envelope=cenv)
     if reachable(csol):
         msg = (f"{sol.message}. The coarser grid ({verdict['second_grid']['grid']}) reaches the target but this one "
                f"does not: refine the grid")
         return dataclasses.replace(sol, verdict=verdict, message=msg)
-    rows = binding_limits(coarse, solve_fn)
+    rows = binding_limits(coarse, solve_fn, mode)
     verdict["diagnosis"] = rows
     verdict["binding"] = binding_text(rows)
     msg = (f"unreachable: {describe(env)}; on a coarser grid too ({describe(cenv)}). {verdict['binding']}")
     return dataclasses.replace(sol, status="unreachable", message=msg, verdict=verdict)
-
-
-def _grid_text(problem: Problem, settings: str, layers: str) -> str:
-    d = getattr(problem, settings)
-    if hasattr(d, "gamma_bins"):
-        return (f"{getattr(d, layers)} layers, {d.gamma_bins} gamma bins, {problem.speed_bin:.1f} m/s speed bins, "
-                f"{d.max_labels} labels a layer")
-    return f"{getattr(d, layers)} layers"

@@ -65,6 +65,23 @@ class ArcModel(abc.ABC):
         """One line: the mode and its network size."""
         return f"{cls.name} mode, {cls.layers(problem)} layers"
 
+    # -------------------------------------------------------------- what solver.network.verdict needs
+    @classmethod
+    def rescaled(cls, problem: Problem, layers: float = 1.0, **factors: float) -> Problem:
+        """The problem on this mode's grid scaled by factors (layers here; a mode may scale more)."""
+        n = cls.layers(problem)
+        return problem.replace(**{cls.settings: {cls.layers_field: max(3, int(round(n * layers)))}})
+
+    @classmethod
+    def evidence(cls, problem: Problem) -> Problem:
+        """The problem as an evidence solve needs it: its envelope only, no re-simulation."""
+        return problem.replace(options=dict(resimulate=False))
+
+    @classmethod
+    def grid_text(cls, problem: Problem) -> str:
+        """The grid's size, for messages."""
+        return f"{cls.layers(problem)} layers"
+
     # -------------------------------------------------------------- the sweep
     @abc.abstractmethod
     def first_layer(self) -> Layer:

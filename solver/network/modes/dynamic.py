@@ -28,6 +28,8 @@ from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT
                               fly_arc)
 SPEED_RANGE_PER_V_F = 1.6   # speed bins cover 0 .. this times the orbital speed V_f
 COARSEN_STEP = 1.5          # a crowded layer's bins widen by this factor at a time
+# A grid coarser than this tells little about reachability (the verdict's second grid stops here).
+COARSEST = dict(layers=30, gamma_bins=64, n_controls=7, max_labels=50)
 TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
@@ -71,6 +73,29 @@ class DynamicModel(ArcModel):
     def describe(cls, problem: Problem) -> str:
         d = problem.dynamic
         return f"dynamic mode, {d.layers} layers, {d.gamma_bins} gamma bins, {d.n_controls} controls"
+
+    @classmethod
+    def rescaled(cls, problem: Problem, layers: float = 1.0, bins: float = 1.0, speed: float = 1.0,
+                 controls: float = 1.0, labels: float = 1.0) -> Problem:
+        """The problem on a grid scaled from its own: layers, gamma bins, speed bin width, controls (kept odd,
+        so alpha = 0 stays one) and label cap; a coarser grid stops at COARSEST (or the grid's own size)."""
+        d = problem.dynamic
+        floor = lambda n, least, f: max(min(n, least), int(round(n * f)))
+        return problem.replace(dynamic=dict(
+            layers=floor(d.layers, COARSEST["layers"], layers), gamma_bins=floor(d.gamma_bins, COARSEST["gamma_bins"], bins),
+            n_controls=floor(d.n_controls, COARSEST["n_controls"], controls) | 1, speed_bin=problem.speed_bin * speed,
+            max_labels=floor(d.max_labels, COARSEST["max_labels"], labels)))
+
+    @classmethod
+    def evidence(cls, problem: Problem) -> Problem:
+        """No re-simulation and no terminal refinement: the envelope is what the evidence needs."""
+        return super().evidence(problem).replace(dynamic=dict(refine_arcs=0))
+
+    @classmethod
+    def grid_text(cls, problem: Problem) -> str:
+        d = problem.dynamic
+        return (f"{d.layers} layers, {d.gamma_bins} gamma bins, {problem.speed_bin:.1f} m/s speed bins, "
+                f"{d.max_labels} labels a layer")
 
     def __init__(self, problem: Problem):
         super().__init__(problem)

@@ -227,17 +227,22 @@ class DynamicModel(ArcModel):
         return w.W_t * norm(t, True) + w.W_V * norm(dv, False) + w.W_gamma * norm(dg, False)
 
     def refine(self, states: np.ndarray):
-        """Terminal refinement: adjust the commanded alpha of the path's last arcs, continuously within
-        +-alpha_max, so that the top-layer landing meets V_f and gamma_f. Every arc still lands on its
+        """Terminal refinement: adjust the commanded alpha of the path's last arcs before stage-2 burnout,
+        continuously within +-alpha_max, so that the top-layer landing meets V_f and gamma_f. Every arc still lands on its
         layer. Returns (states, info) or None when it is off or no arc sequence lands.
         """
         d, mi = self.problem.dynamic, self.problem.mission
         n = states.shape[0]
-        N = min(d.refine_arcs, n - 1)
+        # The refined arcs are the last ones that still burn: after stage-2 burnout alpha barely steers (a
+        # coast to the target's altitude), so those arcs keep their commands and are flown after them.
+        burning = np.flatnonzero(states[:-1, S_T] < self.P[P_T2])
+        last = int(burning[-1]) + 1 if burning.size else n - 1   # the last arc that starts before burnout
+        N = min(d.refine_arcs, last)
         if N <= 0:
             return None
-        j0 = n - 1 - N
-        x0 = states[j0 + 1:, S_ALPHA].copy()
+        j0 = last - N
+        x0 = states[j0 + 1:last + 1, S_ALPHA].copy()
+        coast = states[last + 1:, S_ALPHA].copy()
         tol_v, tol_g = self.problem.tolerances
         span = self.problem.constraints.alpha_max   # the refined alpha may take any allowed value
         # A control of the set may lie outside +-alpha_max (a program offset, or a span set wider): the fit
@@ -248,7 +253,7 @@ class DynamicModel(ArcModel):
         def fly(x):
             rows = []
             s = states[j0]
-            for i, a in enumerate(x):
+            for i, a in enumerate(np.concatenate([x, coast])):
                 res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], s[S_THETA], a,
                               self.radii[j0 + 1 + i], self.P, *self.arc_tables, rec)
                 if res[FA_STATUS] != ARC_LANDED:

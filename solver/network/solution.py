@@ -14,7 +14,6 @@ import numpy as np
 
 from ..model.problem import Problem
 from ..model.trajectory import TRAJECTORY_COLUMNS, UNITS
-from .envelope import describe
 
 STATUSES = ("optimal", "unreachable", "tolerance_not_met", "infeasible", "cancelled")
 
@@ -178,17 +177,4 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
         ("arcs evaluated", f(s.get("arcs_evaluated"), ",d")),
         ("arcs per second", f(s.get("arcs_per_s", math.nan) / 1e6, ".1f") + " M/s"),
         ("labels reached", f(s.get("labels_reached"), ",d")),
-    ] + _verdict_rows(sol)
-
-
-def _verdict_rows(sol: Solution) -> list[tuple[str, str]]:
-    """The envelope and, for a target it misses, the verdict's evidence."""
-    v = sol.verdict or {}
-    rows = []
-    if "envelope" in v:
-        rows.append(("reachable envelope", describe(v["envelope"])))
-    if "second_grid" in v:
-        rows.append(("second grid", v["second_grid"]["grid"] + ": " + describe(v["second_grid"]["envelope"])))
-    if "binding" in v:
-        rows.append(("binding limits", v["binding"]))
-    return rows
+    ]

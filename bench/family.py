@@ -142,19 +142,6 @@ def best_collocation(col: dict) -> tuple[float | None, str | None]:
     return next((m, g) for m, g in ok if m >= best - TIE_KG)
 
 
-def plain(x):
-    """x with numpy scalars and arrays as Python values and non-finite floats as None (strict JSON)."""
-    if isinstance(x, dict):
-        return {str(k): plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [plain(v) for v in x]
-    if hasattr(x, "tolist"):
-        return plain(x.tolist())
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    return x
-
-
 def _f(x, fmt: str) -> str:
     return "n/a" if x is None else format(x, fmt)
 
@@ -199,6 +186,7 @@ def main(argv=None) -> int:
     mesh = QUICK_MESH if a.quick else None
     collocation = not a.no_collocation
     from solver import load_problem, solve
+    from solver.network.solution import atomic_write, jsonable
     load = os.getloadavg()
     print(f"{len(files)} members; warming up the Numba cache", file=sys.stderr, flush=True)
     solve(load_problem(files[0]))
@@ -226,8 +214,7 @@ def main(argv=None) -> int:
     print(md)
     write_results(a.out, load, repeats=repeats, quick=a.quick, collocation=collocation,
                   collocation_mesh=list(mesh) if mesh else "default", network_guess=network_guess_supported(),
-                  members=plain(rows))
-    from solver.network.solution import atomic_write
+                  members=jsonable(rows))
     atomic_write(a.out.with_suffix(".md"), f"# Problem family (`python bench/family.py`)\n\n{note}\n\n{md}\n")
     print(f"results: {a.out}, {a.out.with_suffix('.md')}", file=sys.stderr)
     return 0

@@ -103,7 +103,8 @@ def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
 
     P, tab = pack(problem)
     h = np.arange(ATM_H_MIN_M, ATM_H_MAX_M + ATM_DH_M, ATM_DH_M)
-    rho, p, a, _ = atmosphere_v(h, tab)   # below 0 m: the first layer's formula, as solver.physics does
+    # below 0 m: the first layer's formula, as solver.physics does; rho scaled by data.density_scale (P)
+    rho, p, a, _ = atmosphere_v(h, tab, P)
     f_lrho = ca.interpolant("log_rho", "bspline", [h], np.log(rho))
     f_lp = ca.interpolant("log_p", "bspline", [h], np.log(p))
     f_a = ca.interpolant("a_sound", "bspline", [h], a)
@@ -143,15 +144,16 @@ def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
         dx = ca.vertcat(dV, dg, -md, V * ca.sin(gam), V * ca.cos(gam) / r) / SCALE
         funcs[stage] = ca.Function(f"f{stage}", [xs, u], [dx])
     fq = ca.Function("q", [xs], [q])
-    check = _model_check(problem, tab, f_lrho, f_lp, f_a, f_cl, f_cd)
+    check = _model_check(P, tab, f_lrho, f_lp, f_a, f_cl, f_cd)
     return funcs, fq, check
 
 
-def _model_check(problem, tab, f_lrho, f_lp, f_a, f_cl, f_cd) -> dict:
-    """Largest relative error of the smooth interpolants against the exact model, on 0-300 km and the flight box."""
+def _model_check(P, tab, f_lrho, f_lp, f_a, f_cl, f_cd) -> dict:
+    """Largest relative error of the smooth interpolants against the exact model (rho as the dynamics see it,
+    scaled by data.density_scale), on 0-300 km and the flight box."""
     from ..model.physics import aero_v
     h = np.linspace(0.0, 300e3, 3001) + 37.0
-    rho, p, a, _ = atmosphere_v(h, tab)
+    rho, p, a, _ = atmosphere_v(h, tab, P)
     e_rho = np.max(np.abs(np.exp(np.array(f_lrho(h)).ravel()) / rho - 1))
     e_p = np.max(np.abs(np.exp(np.array(f_lp(h)).ravel()) / p - 1))
     e_a = np.max(np.abs(np.array(f_a(h)).ravel() / a - 1))

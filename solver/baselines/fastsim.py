@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..model.constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
-from ..model.params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_DROP1, P_R0, P_RATE, P_T1, P_T2
+from ..model.params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_DROP1, P_R0, P_RATE, P_RHO_SCALE, P_T1, P_T2
 from ..model.physics import alpha_program, atmosphere, eom, stage_at
 from ..model.program import ST_BURNOUT, ST_IMPACT, ST_STALLED, ST_TARGET
 
@@ -78,7 +78,7 @@ def _rk4_step(y, th, w, dt, k, yt, stage, P, atm_h, atm_t, atm_logp, atm_logrho,
 @njit(**NUMBA_OPTS)
 def _q_alpha(y, th, P, atm_h, atm_t, atm_logp, atm_logrho):
     """(q, q * flown alpha, flown alpha) at state y and attitude th."""
-    rho = atmosphere(y[3] - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)[0]
+    rho = atmosphere(y[3] - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)[0] * P[P_RHO_SCALE]
     q = 0.5 * rho * y[0] * y[0]
     a = th - y[1]
     return q, q * a, a

@@ -1,6 +1,8 @@
 """Physical constants and numerical settings shared by the solver (SI units)."""
 import math
 
+from . import jitcache
+
 R0_EARTH_M = 6378137.0          # m, equatorial radius (paper: 6378.137 km)
 G0_M_S2 = 9.80665               # m/s^2, standard gravity
 OMEGA_EARTH_RAD_S = 7.292115e-5  # rad/s, Earth rotation rate (only sets V0)
@@ -14,6 +16,7 @@ T_SEA_LEVEL_K = 288.15          # K
 R_EARTH_GEOPOT_M = 6356766.0    # m, radius used for geopotential altitude in US 1976
 
 # One Numba policy for every kernel: cached, released GIL, no fastmath.
+jitcache.configure()   # before any kernel is defined: the cache folder is keyed by the solver's source
 NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 PAR_OPTS = dict(NUMBA_OPTS, parallel=True)   # the per-layer prange kernels
 

@@ -44,7 +44,8 @@ P_DTMAX_HIGH = 32  # s, dynamic-mode RK4 step above P_H_HIGH
 P_H_HIGH = 33     # m, altitude above which the long step applies
 P_RATE = 34      # rad/s, pitch-rate limit; inf when off
 P_HOLD_END = 35  # s, dynamic: the attitude is held until this time (vertical rise); -inf when off
-N_PARAMS = 36
+P_RHO_SCALE = 36  # -, data.density_scale: multiplies the air density wherever the dynamics use it
+N_PARAMS = 37
 
 FAST_ATM_H0_M = -1000.0       # m
 FAST_ATM_DH_M = 25.0          # m; log-linear interpolation error ~2e-6 relative (scale height >= 6 km)
@@ -95,6 +96,7 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     P[P_RATE] = c.pitch_rate_max if c.pitch_rate_max is not None else np.inf
     P[P_AERO_SCALE] = 1.0
     P[P_THRUST_SCALE] = 1.0
+    P[P_RHO_SCALE] = problem.data.density_scale
     P[P_M_BURNOUT2] = v.upper_mass + s2.inert_mass
     P[P_FA_H0] = FAST_ATM_H0_M
     P[P_FA_DH] = FAST_ATM_DH_M

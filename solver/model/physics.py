@@ -2,6 +2,10 @@
 
 Scalar `@njit` functions take the packed parameter vector P and the table arrays (see params.py).
 The `*_v` functions are vectorised versions for analysis.
+
+`atmosphere` is the standard atmosphere; the dynamics use rho * P[P_RHO_SCALE] (data.density_scale), applied
+where they read it: `eom`, `atmosphere_fast` (so every user of the fast table gets it), `atmosphere_v` with P,
+and the callers of `atmosphere` in simulate, program, the paper mode and the baselines.
 """
 from __future__ import annotations
 
@@ -12,7 +16,7 @@ from numba import njit
 
 from .constants import GAMMA_AIR, G0_M_S2, NUMBA_OPTS, P_SEA_LEVEL_PA, R_AIR_J_KG_K, R_EARTH_GEOPOT_M, T_SEA_LEVEL_K
 from .params import (P_AE1, P_AE2, P_AERO_SCALE, P_AMAX, P_FA_DH, P_FA_H0, P_QAMAX, P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_MDOT1, P_MDOT2, P_MU,
-                     P_R0, P_S, P_T1, P_T2, P_THRUST_SCALE, P_TVAC1, P_TVAC2, FAST_ATM_DH_M, FAST_ATM_H0_M,
+                     P_R0, P_RHO_SCALE, P_S, P_T1, P_T2, P_THRUST_SCALE, P_TVAC1, P_TVAC2, FAST_ATM_DH_M, FAST_ATM_H0_M,
                      FAST_ATM_TOP_M, Tables, pack)
 
 # U.S. 1976, geopotential layer bases (m) and lapse rates (K/m) up to 84.852 km (= 86 km geometric).
@@ -41,7 +45,7 @@ H_LOWER_TOP_M = 86000.0   # m geometric, where the table takes over
 
 @njit(**NUMBA_OPTS)
 def atmosphere(h, atm_h, atm_t, atm_logp, atm_logrho):
-    """(rho kg/m^3, p Pa, a m/s, T K) at geometric altitude h (m)."""
+    """(rho kg/m^3, p Pa, a m/s, T K) at geometric altitude h (m), unscaled: multiply rho by P[P_RHO_SCALE]."""
     if h < H_LOWER_TOP_M:
         hg = R_EARTH_GEOPOT_M * h / (R_EARTH_GEOPOT_M + h)
         k = 0
@@ -199,7 +203,8 @@ def eom(t, V, gamma, m, r, alpha, stage, P, atm_h, atm_t, atm_logp, atm_logrho,
         aero_alpha, aero_mach, aero_cl, aero_cd):
     """Eqs 1-5: (dV, dgamma, dm, dr, dbeta) per second, with alpha held and the stage given."""
     rho, p, a_snd, _ = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)
-    return _eom_core(V, gamma, m, r, alpha, stage, rho, p, a_snd, P, aero_alpha, aero_mach, aero_cl, aero_cd)
+    return _eom_core(V, gamma, m, r, alpha, stage, rho * P[P_RHO_SCALE], p, a_snd, P, aero_alpha, aero_mach, aero_cl,
+                     aero_cd)
 
 
 @njit(**NUMBA_OPTS)
@@ -236,7 +241,8 @@ def fast_atmosphere(tables: Tables) -> np.ndarray:
 
 @njit(**NUMBA_OPTS)
 def atmosphere_fast(h, P, fast_atm):
-    """(rho, p, a) by log-linear interpolation in the uniform table (O(1); used inside the arc integrator)."""
+    """(rho, p, a) by log-linear interpolation in the uniform table (O(1); used inside the arc integrator);
+    rho is scaled by P[P_RHO_SCALE] here, so the table stays the standard atmosphere's (and cached)."""
     x = (h - P[P_FA_H0]) / P[P_FA_DH]
     n = fast_atm.shape[0]
     if x < 0.0:
@@ -248,13 +254,13 @@ def atmosphere_fast(h, P, fast_atm):
     lr = fast_atm[k, 0] + w * (fast_atm[k + 1, 0] - fast_atm[k, 0])
     lp = fast_atm[k, 1] + w * (fast_atm[k + 1, 1] - fast_atm[k, 1])
     a = fast_atm[k, 2] + w * (fast_atm[k + 1, 2] - fast_atm[k, 2])
-    return math.exp(lr), math.exp(lp), a
+    return math.exp(lr) * P[P_RHO_SCALE], math.exp(lp), a
 
 
 @njit(**NUMBA_OPTS)
 def eom_saturated(t, V, gamma, m, r, alpha_cmd, stage, P, fast_atm, aero_alpha, aero_mach, aero_cl, aero_cd):
     """Eqs 1-5 with the commanded alpha clipped at the q*alpha boundary; also returns (alpha used, q)."""
-    rho, p, a_snd = atmosphere_fast(r - P[P_R0], P, fast_atm)
+    rho, p, a_snd = atmosphere_fast(r - P[P_R0], P, fast_atm)   # rho already scaled
     q = 0.5 * rho * V * V
     lim = saturation_limit(q, P)
     alpha = min(max(alpha_cmd, -lim), lim)
@@ -272,12 +278,14 @@ def _atmosphere_loop(h, out, atm_h, atm_t, atm_logp, atm_logrho):
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = atmosphere(h[i], atm_h, atm_t, atm_logp, atm_logrho)
 
 
-def atmosphere_v(h, tables: Tables):
-    """(rho, p, a, T) arrays at geometric altitudes h (m)."""
+def atmosphere_v(h, tables: Tables, P=None):
+    """(rho, p, a, T) arrays at geometric altitudes h (m); with P, rho as the dynamics see it (scaled by
+    P[P_RHO_SCALE]), without, the standard atmosphere's."""
     h = np.atleast_1d(np.asarray(h, dtype=np.float64)).ravel()
     out = np.empty((h.size, 4))
     _atmosphere_loop(h, out, tables.atm_h, tables.atm_t, tables.atm_logp, tables.atm_logrho)
-    return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
+    rho = out[:, 0] if P is None else out[:, 0] * P[P_RHO_SCALE]
+    return rho, out[:, 1], out[:, 2], out[:, 3]
 
 
 @njit(**NUMBA_OPTS)
@@ -325,7 +333,7 @@ def stage_v(t, P):
 def flight_quantities(problem, t, h, V, gamma, m, alpha):
     """q, Mach, T, D, L, q*alpha and stage at each point (arrays), with alpha as the aero and thrust angle."""
     P, tab = pack(problem)
-    rho, p, a, _ = atmosphere_v(h, tab)
+    rho, p, a, _ = atmosphere_v(h, tab, P)
     V = np.asarray(V, float)
     alpha = np.asarray(alpha, float)
     q = 0.5 * rho * V ** 2

@@ -269,13 +269,21 @@ class Options:
 
 @dataclass(frozen=True)
 class DataFiles:
-    """The data files the tables were read from; "" is the packaged file."""
+    """The data files the tables were read from ("" is the packaged file), and two dispersion factors."""
     aero_axial: str = ""
     aero_normal_slope: str = ""
     atmosphere: str = ""
+    aero_axial_scale: float = 1.0       #: -, multiplies C_A(Mach) before C_L and C_D are built (Problem.aero)
+    density_scale: float = 1.0          #: -, multiplies rho wherever the dynamics use it (params.P_RHO_SCALE)
 
     def __post_init__(self):
         validate(self, "data")
+
+    @property
+    def table_key(self) -> tuple:
+        """What the aero and atmosphere tables depend on: equal keys, same tables (density_scale is not in
+        them; it is applied to rho through P)."""
+        return self.aero_axial, self.aero_normal_slope, self.aero_axial_scale, self.atmosphere
 
 
 @dataclass(frozen=True, eq=False)
@@ -320,7 +328,8 @@ class Problem:
                 o.gamma_tolerance if o.gamma_tolerance is not None else DEFAULT_GAMMA_TOLERANCE_RAD)
 
     def replace(self, **sections: Any) -> "Problem":
-        """A copy with whole sections replaced, or updated from dicts of SI values: replace(grid={"m": 100})."""
+        """A copy with whole sections replaced, or updated from dicts of SI values: replace(grid={"m": 100}).
+        A `data` change that the tables depend on (a path, aero_axial_scale) reads them again."""
         kw = {}
         for name, value in sections.items():
             if name not in _SECTIONS:
@@ -333,6 +342,9 @@ class Problem:
                         raise UnknownKey(f"{name}.{k}", [f"{name}.{v}" for v in valid])
                 value = dataclasses.replace(cur, **value)
             kw[name] = value
+        data = kw.get("data")
+        if data is not None and data.table_key != self.data.table_key:
+            kw["aero"], kw["atmosphere"] = load_tables(data)
         return dataclasses.replace(self, **kw)
 
     def to_dict(self) -> dict:
@@ -395,7 +407,7 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
 
     An unknown key is an error naming the closest known key; every value is checked against its spec.
     The weights are scaled to sum 1. Data paths are resolved against `relative_to` (the vehicle file's
-    folder), and the tables are read again only when a path changed.
+    folder), and the tables are read again only when a path or data.aero_axial_scale changed.
     """
     flat = flat_values(base) if base is not None else {}
     for key, v in values.items():
@@ -429,7 +441,7 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
     vehicle = Vehicle(stages=tuple(Stage(**stages[n]) for n in sorted(stages)), **kw.pop("vehicle"))
     data = DataFiles(**kw.pop("data"))
     sections = {name: _SECTIONS[name](**v) for name, v in kw.items()}
-    if base is not None and data == base.data:
+    if base is not None and data.table_key == base.data.table_key:
         aero, atm = base.aero, base.atmosphere
     else:
         aero, atm = load_tables(data)
@@ -458,20 +470,22 @@ def _read_csv(path: Path, ncols: int) -> np.ndarray:
 
 
 def build_aero(axial_csv: Path, normal_csv: Path, span: float = AERO_ALPHA_SPAN,
-               points: int = AERO_ALPHA_POINTS) -> AeroTables:
+               points: int = AERO_ALPHA_POINTS, axial_scale: float = 1.0) -> AeroTables:
     """C_L, C_D(alpha, Mach) from C_A(M) and C_N_alpha(M) (per degree): C_N = C_N_alpha alpha,
-    C_L = C_N cos(alpha) - C_A sin(alpha), C_D = C_N sin(alpha) + C_A cos(alpha) (docs/MODEL.md)."""
+    C_L = C_N cos(alpha) - C_A sin(alpha), C_D = C_N sin(alpha) + C_A cos(alpha) (docs/MODEL.md);
+    C_A is first multiplied by axial_scale (data.aero_axial_scale)."""
     ax = _read_csv(axial_csv, 2)
     nr = _read_csv(normal_csv, 2)
     mach = np.union1d(ax[:, 0], nr[:, 0])
-    ca = np.interp(mach, ax[:, 0], ax[:, 1])
+    ca = np.interp(mach, ax[:, 0], ax[:, 1]) * axial_scale
     cna = np.interp(mach, nr[:, 0], nr[:, 1]) / DEG   # per rad
     alpha = np.linspace(-span, span, points)
     cn = alpha[:, None] * cna[None, :]
     cl = cn * np.cos(alpha)[:, None] - ca[None, :] * np.sin(alpha)[:, None]
     cd = cn * np.sin(alpha)[:, None] + ca[None, :] * np.cos(alpha)[:, None]
+    scaled = f" x {axial_scale:g}" if axial_scale != 1.0 else ""
     return AeroTables(alpha=alpha, mach=mach, cl=cl, cd=cd,
-                      source=f"C_A: {Path(axial_csv).name}; C_N_alpha: {Path(normal_csv).name}")
+                      source=f"C_A: {Path(axial_csv).name}{scaled}; C_N_alpha: {Path(normal_csv).name}")
 
 
 def load_atmosphere(csv: Path) -> AtmosphereTable:
@@ -481,9 +495,10 @@ def load_atmosphere(csv: Path) -> AtmosphereTable:
 
 
 def load_tables(data: DataFiles) -> tuple[AeroTables, AtmosphereTable]:
-    """The aero and atmosphere tables a DataFiles names."""
+    """The aero and atmosphere tables a DataFiles names (C_A scaled by its aero_axial_scale)."""
     pick = lambda p, default: Path(p) if p else default
-    return (build_aero(pick(data.aero_axial, DEFAULT_AXIAL), pick(data.aero_normal_slope, DEFAULT_NORMAL_SLOPE)),
+    return (build_aero(pick(data.aero_axial, DEFAULT_AXIAL), pick(data.aero_normal_slope, DEFAULT_NORMAL_SLOPE),
+                       axial_scale=data.aero_axial_scale),
             load_atmosphere(pick(data.atmosphere, DEFAULT_ATMOSPHERE)))
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from .constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
-from .params import P_AP_T0, P_DROP1, P_R0, P_T1, P_T2, pack
+from .params import P_AP_T0, P_DROP1, P_R0, P_RHO_SCALE, P_T1, P_T2, pack
 from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
 from .problem import Problem
 from .simulate import ProgramAlpha, fly, initial_state
@@ -41,7 +41,7 @@ FLY_STATUS = {"target_altitude": "target_altitude", "ok": "burnout", "impact": "
 def _alpha(t, t_lo, V, r, P, atm_h, atm_t, atm_logp, atm_logrho):
     """Eq 9 at max(t, t_lo) (the right-hand limit at a segment start), clipped to the saturation limit."""
     a = alpha_program(max(t, t_lo), P)
-    rho = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)[0]
+    rho = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)[0] * P[P_RHO_SCALE]
     lim = saturation_limit(0.5 * rho * V * V, P)
     return min(max(a, -lim), lim)
 

@@ -6,7 +6,7 @@ angles, SI otherwise); the Python API and the solver speak SI (radians). A field
 
 Why no schema library: the Problem is a tree of frozen dataclasses that the solver, the baselines and
 every consumer already read, and validation must name the TOML key, the range in the user's unit and the
-value. A table of specs keyed by the TOML key, checked by one function, does that in about 340 lines
+value. A table of specs keyed by the TOML key, checked by one function, does that in about 350 lines
 and drives the loader, argparse and viser without a second type layer (pydantic, msgspec and cattrs
 would each add one; tyro would own the CLI but not the GUI or the file).
 """
@@ -287,6 +287,12 @@ SPECS: tuple[Spec, ...] = (
          help="CSV, Mach and dC_N/dalpha per degree; empty: the packaged table"),
     Spec("data.atmosphere", "data", "atmosphere", "path", label="atmosphere above 86 km",
          help="CSV, altitude m, T K, p Pa, rho kg/m^3; empty: the packaged U.S. 1976 rows"),
+    # Dispersion factors (Monte Carlo studies): 1 is the tabulated model.
+    _f("data.aero_axial_scale", "data", "aero_axial_scale", "-", 0, 10, "C_A scale",
+       "multiplies the C_A(Mach) table, so C_D and C_L built from it; 1: as tabulated", lo_open=True, step=0.01),
+    _f("data.density_scale", "data", "density_scale", "-", 0, 10, "air density scale",
+       "multiplies rho in q, drag, lift and the q alpha limit; pressure and speed of sound unchanged; 1: the "
+       "standard atmosphere", lo_open=True, step=0.01),
 )
 
 _TEMPLATES = {s.key: s for s in SPECS}

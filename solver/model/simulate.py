@@ -12,7 +12,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .constants import IMPACT_ALTITUDE_M, STALL_SPEED_M_S
-from .params import P_DROP1, P_R0, P_T1, P_T2, Tables, pack
+from .params import P_DROP1, P_R0, P_RHO_SCALE, P_T1, P_T2, Tables, pack
 from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
 from .problem import Problem
 
@@ -22,7 +22,7 @@ ATOL = np.array([1e-7, 1e-11, 1e-7, 1e-5, 1e-13])   # V m/s, gamma rad, m kg, r 
 
 def saturate(alpha: float, r: float, V: float, P: np.ndarray, tab: Tables) -> float:
     """Clip alpha to |alpha| <= alpha_max and |q alpha| <= (q alpha)_max."""
-    rho = atmosphere(r - P[P_R0], tab.atm_h, tab.atm_t, tab.atm_logp, tab.atm_logrho)[0]
+    rho = atmosphere(r - P[P_R0], tab.atm_h, tab.atm_t, tab.atm_logp, tab.atm_logrho)[0] * P[P_RHO_SCALE]
     lim = saturation_limit(0.5 * rho * V * V, P)
     return max(-lim, min(lim, alpha))
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...model.params import P_R0, P_RHO_SCALE
 from ...model.physics import atmosphere
 from ...model.problem import Problem
 from ..grid import range_angles
@@ -46,8 +47,9 @@ class PaperModel(ArcModel):
     def step(self, j: int, prev: Layer, counters: np.ndarray) -> Layer:
         """Layer j (0-based) from layer j-1; adds this layer's arc counts to counters."""
         t = self.tab
-        rho, p_amb, a_snd, _ = atmosphere(self.radii[j - 1] - self.P[0], t.atm_h, t.atm_t, t.atm_logp,
+        rho, p_amb, a_snd, _ = atmosphere(self.radii[j - 1] - self.P[P_R0], t.atm_h, t.atm_t, t.atm_logp,
                                           t.atm_logrho)
+        rho *= self.P[P_RHO_SCALE]   # data.density_scale
         out = Layer.empty(self.width)
         out.state[:, S_R] = self.radii[j]
         out.state[:, S_BETA] = self.beta

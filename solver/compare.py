@@ -10,7 +10,7 @@ import traceback
 import numpy as np
 
 from .baselines.common import within_target
-from .network.modes import MODES
+from .network.modes import MODES, mode_class
 from .network.solve import solve
 
 # ---------------------------------------------------------------------------------------------
@@ -39,8 +39,12 @@ def run_network(prob, mode: str, log=print) -> dict:
 
 
 def run_all(prob, ga_population: int = 50, ga_generations: int = 100, seed: int = 1, modes=tuple(MODES),
-            collocation_guesses=("linear", "program", "ga"), log=print) -> list[dict]:
-    """Every method on `prob`: the network in each mode, the GA, the collocation reference."""
+            collocation_guesses=("linear", "program", "ga", "network"), log=print) -> list[dict]:
+    """Every method on `prob`: the network in each mode, the GA, the collocation reference.
+
+    The collocation's "network" guess is the first optimal network solution of a mode whose trajectory is
+    flown (not the paper mode's interpolated one); without one that guess is skipped.
+    """
     from .baselines.collocation import solve_collocation
     from .baselines.ga import run_ga
     entries = [run_network(prob, m, log) for m in modes]
@@ -50,7 +54,11 @@ def run_all(prob, ga_population: int = 50, ga_generations: int = 100, seed: int 
         f"t_f = {ga.summary['flight_time_s']:.2f} s, max |q alpha| = {ga.summary['max_q_alpha']:.0f} Pa rad")
     entries.append(dict(method="GA", kind="ga", available=True, result=ga, wall_total_s=time.perf_counter() - t))
     t = time.perf_counter()
-    co = solve_collocation(prob, guesses=collocation_guesses, ga_program=ga.params(),
+    flown = [e["solution"] for e in entries if e["kind"] == "network" and e.get("available")
+             and e["solution"].status == "optimal"
+             and mode_class(e["mode"]).flown == "attitude"]
+    guesses = tuple(g for g in collocation_guesses if g != "network" or flown)
+    co = solve_collocation(prob, guesses=guesses, ga_program=ga.params(), network=flown[0] if flown else None,
                            verbose=True)
     log(f"collocation: {co.status} from the {co.guess!r} guess, t_f = {co.t_f:.3f} s, "
         f"{co.wall_time_s:.1f} s, {co.iterations} IPOPT iterations")

@@ -127,7 +127,8 @@ def test_compare_report_end_to_end(prob, tmp_path):
     from explorer.report import write_report
     from solver.compare import run_all
     p = prob.replace(grid={"m": 200, "n": 30, "K": 30})
-    entries = run_all(p, ga_population=6, ga_generations=3, seed=3, collocation_guesses=("linear",), log=lambda *a: None)
+    entries = run_all(p, ga_population=6, ga_generations=3, seed=3, collocation_guesses=("network",), log=lambda *a: None)
+    assert entries[-1]["result"].guess == "network"   # seeded by the dynamic network's optimal solution
     rows = write_report(p, entries, tmp_path)
     names = [r["method"] for r in rows]
     from solver import MODES

@@ -1,4 +1,4 @@
-"""Command line: `explore` (the default), `solve` and `compare`."""
+"""Command line: `explore` (the default), `solve`, `compare` and `study`."""
 from __future__ import annotations
 
 import argparse
@@ -163,6 +163,43 @@ def cmd_compare(args) -> int:
     return run_compare(args)
 
 
+def cmd_study(args) -> int:
+    from solver.study import StudyError, load_spec, run_study
+    from solver.study.report import REACHED, reach_statement
+    out = args.out
+    try:
+        spec = load_spec(args.spec, batch_size=args.batch_size)
+        out = out if out is not None else Path("out") / spec.name
+        res = run_study(spec, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                        progress=not args.quiet)
+    except StudyError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished samples are in {out}; `--resume` continues the study", file=sys.stderr)
+        return 130
+    n = res.table.num_rows
+    rate = f" ({res.computed / res.wall_time_s:.2f} samples/s)" if res.computed and res.wall_time_s > 0 else ""
+    print(f"study {spec.name}: {n} samples ({res.computed} run now) in {res.wall_time_s:.1f} s"
+          + (f" on {res.workers} worker thread(s)" if res.workers else "") + rate)
+    print("status: " + ", ".join(f"{k} {v}" for k, v in sorted(res.counts.items())))
+    if spec.disperse:
+        solved = n - res.counts.get("invalid", 0)
+        print(f"the vehicle {reach_statement(res.counts.get(REACHED, 0), solved)}")
+    print(f"wrote {', '.join(sorted(p.name for p in res.paths.values()))}, results.parquet, results.csv in {out}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return n
+
+
 class Parser(argparse.ArgumentParser):
     """argparse with one-line errors (the usage of ~70 flags would bury the message) and no abbreviations."""
 
@@ -206,6 +243,19 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--ga-population", type=int, default=50)
     co.add_argument("--seed", type=int, default=1)
     co.set_defaults(func=cmd_compare)
+    st = sub.add_parser("study", help="a trade study and/or Monte Carlo dispersion on Dask (docs/STUDIES.md)")
+    st.add_argument("spec", type=Path, metavar="SPEC.toml", help="the study spec (assets/studies/*.toml)")
+    st.add_argument("--out", type=Path, default=None,
+                    help="folder for results.parquet/.csv and report.md (default out/<spec name>)")
+    st.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                    help="local worker processes (default: one per core)")
+    st.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786, instead of a local one")
+    st.add_argument("--resume", action="store_true", help="continue the study in --out: skip its finished samples")
+    st.add_argument("--batch-size", type=_positive_int, default=None, metavar="N",
+                    help="samples per Dask task (default: sized to about 10 s of solving)")
+    st.add_argument("--quiet", action="store_true", help="no progress bar")
+    st.set_defaults(func=cmd_study)
     return ap
 
 

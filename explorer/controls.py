@@ -21,9 +21,9 @@ EXPANDED = ("options", "weights")              # open at start (with the active 
 TABLE_TITLES = {"options": "Mode and options", "weights": "Weights (shown normalised to sum 1)",
                 "alpha_program": "Alpha program (eq 9)", "constraints": "Constraints", "initial": "Initial conditions",
                 "final": "Target orbit", "constants": "Earth constants", "vehicle": "Vehicle", STAGE: "Stages",
-                "data": "Data files"}
+                "data": "Data files and dispersion factors", "model": "Dynamics model"}
 #: Tables a vehicle file brings with it when picked in the dropdown (the rest are the user's settings).
-VEHICLE_TABLES = ("vehicle", STAGE, "initial", "final", "constants", "constraints", "alpha_program", "data")
+VEHICLE_TABLES = ("vehicle", STAGE, "initial", "final", "constants", "constraints", "alpha_program", "data", "model")
 
 
 def vehicle_choices(extra: Path | None = None) -> dict[str, Path]:

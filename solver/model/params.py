@@ -5,6 +5,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import rotating
 from .problem import Problem
 
 # Indices into the packed parameter vector P.
@@ -45,7 +46,14 @@ P_H_HIGH = 33     # m, altitude above which the long step applies
 P_RATE = 34      # rad/s, pitch-rate limit; inf when off
 P_HOLD_END = 35  # s, dynamic: the attitude is held until this time (vertical rise); -inf when off
 P_RHO_SCALE = 36  # -, data.density_scale: multiplies the air density wherever the dynamics use it
-N_PARAMS = 37
+# The rotating-Earth 3-DOF model (solver.model.rotating_eom); the planar kernels never read these.
+P_OMEGA = 37      # rad/s, the Earth's rotation rate omega_E
+P_J2 = 38         # -, J2 coefficient of the gravity; 0 when off (model.j2 false, or the planar model)
+P_LPN_X = 39      # -, unit normal of the Earth-fixed launch plane, ECEF x (rotating model; 0 for planar)
+P_LPN_Y = 40      # -, its y
+P_LPN_Z = 41      # -, its z
+P_T_LIFT = 42     # s, lift-off time, when ECI and ECEF coincide
+N_PARAMS = 43
 
 FAST_ATM_H0_M = -1000.0       # m
 FAST_ATM_DH_M = 25.0          # m; log-linear interpolation error ~2e-6 relative (scale height >= 6 km)
@@ -100,6 +108,12 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     P[P_M_BURNOUT2] = v.upper_mass + s2.inert_mass
     P[P_FA_H0] = FAST_ATM_H0_M
     P[P_FA_DH] = FAST_ATM_DH_M
+    P[P_OMEGA] = mi.omega_e
+    P[P_T_LIFT] = mi.t0
+    if problem.model.dynamics == "rotating":
+        P[P_J2] = rotating.J2_EARTH if problem.model.j2 else 0.0
+        az_rel, _ = rotating.launch_azimuths(mi)
+        P[P_LPN_X:P_LPN_Z + 1] = rotating.launch_plane_normal(mi.latitude, mi.longitude, az_rel)
     a, at = problem.atmosphere, problem.aero
     f = lambda x: np.ascontiguousarray(x, dtype=np.float64)
     tables = Tables(f(a.altitude), f(a.temperature), f(np.log(a.pressure)), f(np.log(a.density)),

@@ -15,15 +15,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import schema
+from . import rotating, schema
 from .constants import (DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, DEG, G0_M_S2, OMEGA_EARTH_RAD_S,
                         R0_EARTH_M)
 from .resources import DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
 from .schema import STAGE, ProblemError, UnknownKey, validate
 
 __all__ = ["AeroTables", "AlphaProgram", "AtmosphereTable", "Constraints", "DataFiles", "DynamicSettings", "Grid",
-           "Mission", "Options", "Problem", "ProblemError", "Stage", "Vehicle", "Weights", "build_problem",
-           "default_problem", "flat_values", "load_problem"]
+           "Mission", "ModelOptions", "Options", "Problem", "ProblemError", "Stage", "Vehicle", "Weights",
+           "build_problem", "default_problem", "flat_values", "load_problem"]
 
 
 @dataclass(frozen=True)
@@ -133,11 +133,13 @@ class Mission:
     beta0: float = 0.0                  #: rad, range angle
     gamma0: float = 90.0 * DEG          #: rad, flight-path angle from the local horizontal
     latitude: float = 35.0 * DEG        #: rad, launch site
-    longitude: float = 53.0 * DEG       #: rad, launch site (display only)
-    azimuth: float = 90.0 * DEG         #: rad, launch azimuth from north (display only)
-    v0: float | None = None             #: m/s; None: R0 omega_E cos(latitude)
+    longitude: float = 53.0 * DEG       #: rad, launch site (planar: display only)
+    azimuth: float = 90.0 * DEG         #: rad, launch azimuth from north (planar: display only)
+    v0: float | None = None             #: m/s; None: R0 omega_E cos(latitude) (planar), at rest (rotating)
     h_f: float = 250000.0               #: m, target circular-orbit altitude
     gamma_f: float = 0.0                #: rad
+    inclination: float | None = None    #: rad, target orbit (rotating model); None: |latitude| (due east)
+    orbit_pass: str = "ascending"       #: "ascending" (northbound) or "descending": the pass the launch joins
     R0: float = R0_EARTH_M              #: m
     g0: float = G0_M_S2                 #: m/s^2
     omega_e: float = OMEGA_EARTH_RAD_S  #: rad/s
@@ -163,6 +165,16 @@ class Mission:
     def v_f(self) -> float:
         """m/s, circular speed at h_f."""
         return math.sqrt(self.mu / (self.R0 + self.h_f))
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Which equations of motion fly the vehicle ([model])."""
+    dynamics: str = "planar"            #: "planar" (2-DOF, eqs 1-5) or "rotating" (3-DOF over the rotating Earth)
+    j2: bool = False                    #: rotating model: J2 in the gravity (ignored by the planar model)
+
+    def __post_init__(self):
+        validate(self, "model")
 
 
 @dataclass(frozen=True)
@@ -299,7 +311,13 @@ class Problem:
     dynamic: DynamicSettings = field(default_factory=DynamicSettings)
     options: Options = field(default_factory=Options)
     data: DataFiles = field(default_factory=DataFiles)
+    model: ModelOptions = field(default_factory=ModelOptions)
     source: str = ""                    #: the vehicle file it came from
+
+    def __post_init__(self):
+        # Cross-section rule: the rotating model flies to final.inclination, which the site must reach directly.
+        if self.model.dynamics == "rotating":
+            rotating.check_site(self.mission)
 
     @property
     def target_altitude(self) -> float:
@@ -371,7 +389,8 @@ class Problem:
 
 #: Problem sections built from the schema, and their dataclasses.
 _SECTIONS = dict(vehicle=Vehicle, mission=Mission, constraints=Constraints, alpha_program=AlphaProgram,
-                 weights=Weights, grid=Grid, dynamic=DynamicSettings, options=Options, data=DataFiles)
+                 weights=Weights, grid=Grid, dynamic=DynamicSettings, options=Options, data=DataFiles,
+                 model=ModelOptions)
 #: Fields a vehicle file must give (the rest have defaults).
 REQUIRED = ("vehicle.reference_diameter", "vehicle.upper_mass") + tuple(
     f"{STAGE}.{n}.{k}" for n in range(1, schema.N_STAGES + 1)

@@ -166,6 +166,8 @@ def _b(key, section, attr, label, help="") -> Spec:
 SPACINGS = ("quadratic", "linear")
 CONTROL_SETS = ("absolute", "program_offset")
 PAPER_COSTS = ("absolute", "signed", "chord")
+DYNAMICS = ("planar", "rotating")
+PASSES = ("ascending", "descending")
 
 #: Every field, in the order the GUI and --help show them.
 SPECS: tuple[Spec, ...] = (
@@ -191,22 +193,34 @@ SPECS: tuple[Spec, ...] = (
     _f("initial.flight_path_angle", "mission", "gamma0", "deg", 0, 90, "initial flight-path angle",
        "from the local horizontal; 90 is a vertical launch", scale=DEG, step=0.1),
     _f("initial.launch_latitude", "mission", "latitude", "deg", -90, 90, "launch latitude",
-       "sets the initial speed R0 omega_E cos(latitude) when initial.speed is auto", scale=DEG, step=0.1),
-    _f("initial.launch_longitude", "mission", "longitude", "deg", -360, 360, "launch longitude", "display only",
-       scale=DEG, step=0.1),
+       "planar model: sets the initial speed R0 omega_E cos(latitude) when initial.speed is auto; rotating "
+       "model: the site's (geocentric) latitude", scale=DEG, step=0.1),
+    _f("initial.launch_longitude", "mission", "longitude", "deg", -360, 360, "launch longitude",
+       "planar model: display only; rotating model: the site's longitude", scale=DEG, step=0.1),
     _f("initial.launch_azimuth", "mission", "azimuth", "deg", -360, 360, "launch azimuth",
-       "from north; orients the flight plane on the globe (display only)", scale=DEG, step=0.5),
+       "from north; orients the flight plane on the globe (planar model, display only; the rotating model "
+       "computes it from final.inclination)", scale=DEG, step=0.5),
     _f("initial.speed", "mission", "v0", "m/s", 0, 20000, "initial speed",
-       "auto: R0 omega_E cos(latitude), along the initial flight path", lo_open=True, step=1.0, optional=AUTO),
+       "along the initial flight path; planar auto: R0 omega_E cos(latitude); rotating model: relative to the "
+       "ground, auto: at rest on the pad", lo_open=True, step=1.0, optional=AUTO),
     # [final]
     _f("final.altitude", "mission", "h_f", "m", 0, 2000e3, "target altitude", "of the circular orbit; above the launch",
        lo_open=True, step=1000.0),
     _f("final.flight_path_angle", "mission", "gamma_f", "deg", -90, 90, "final flight-path angle", scale=DEG, step=0.1),
+    _f("final.inclination", "mission", "inclination", "deg", 0, 180, "orbit inclination",
+       "rotating model: sets the launch azimuth; reachable directly in [|latitude|, 180 - |latitude|]; auto: the "
+       "launch latitude (due east)", scale=DEG, step=0.5, optional=AUTO),
+    _c("final.pass", "mission", "orbit_pass", PASSES, "orbit pass",
+       "rotating model: launch into the orbit's ascending (northbound) or descending (southbound) pass"),
     # [constants]
     _f("constants.R0", "mission", "R0", "m", 1e3, 1e8, "Earth radius", step=1.0),
     _f("constants.g0", "mission", "g0", "m/s^2", 0, 100, "standard gravity", "mu = g0 R0^2", lo_open=True, step=0.001),
     _f("constants.omega_E", "mission", "omega_e", "rad/s", 0, 1e-2, "Earth rotation rate",
-       "sets only the initial speed in the planar model", step=1e-7),
+       "sets only the initial speed in the planar model; the Earth's spin in the rotating model", step=1e-7),
+    # [model]
+    _c("model.dynamics", "model", "dynamics", DYNAMICS, "dynamics",
+       "planar: 2-DOF in a plane over a non-rotating Earth (the paper's); rotating: 3-DOF over the rotating Earth"),
+    _b("model.j2", "model", "j2", "J2 gravity", "rotating model only: add the Earth's oblateness term J2 to gravity"),
     # [constraints]
     _f("constraints.q_alpha_max", "constraints", "q_alpha_max", "Pa rad", 0, 1e6, "(q alpha)_max",
        "|q alpha| limit (eq 8)", lo_open=True, step=100.0, slider=True),

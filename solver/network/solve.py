@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from ..model.problem import Problem
+from ..model.schema import ProblemError
 from ..model.simulate import resimulate
 from ..model.trajectory import build_trajectory, terminal_figures
 from .envelope import envelope
@@ -20,8 +21,13 @@ from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, st
 
 
 def make_model(problem: Problem) -> ArcModel:
-    """The arc model of the problem's mode (an unknown mode is a ProblemError)."""
-    return mode_of(problem)(problem)
+    """The arc model of the problem's mode (an unknown mode, or a rotating-Earth problem, is a ProblemError)."""
+    cls = mode_of(problem)
+    if problem.model.dynamics not in cls.dynamics:   # issue 12: the 3-DOF network comes later
+        raise ProblemError("model.dynamics", " or ".join(map(repr, cls.dynamics)), problem.model.dynamics,
+                           f"model.dynamics: the {cls.name} mode flies {' or '.join(map(repr, cls.dynamics))} "
+                           f"arcs only so far, got {problem.model.dynamics!r}")
+    return cls(problem)
 
 
 def resimulate_solution(sol: Solution) -> Solution:

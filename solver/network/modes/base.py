@@ -23,6 +23,7 @@ class ArcModel(abc.ABC):
     settings: ClassVar[str]             #: the Problem section holding its network settings ("grid", "dynamic")
     layers_field: ClassVar[str]         #: the field of `settings` that counts the altitude layers
     spacing_field: ClassVar[str] = "altitude_spacing"   #: the field of `settings` with their spacing law
+    dynamics: ClassVar[tuple[str, ...]] = ("planar",)   #: the model.dynamics values its arcs can fly
     flown: ClassVar[str]                #: "alpha": alpha held between points; "attitude": theta linear between them
     diagnosable: ClassVar[bool] = False  #: a missed goal is settled by solver.network.verdict (finer grid / unreachable)
     interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves

@@ -83,3 +83,86 @@ def test_edge_problems_end_in_a_status(sections):
     sol = solve(default_problem(dynamic=SMALL, **sections))
     assert sol.status in ("optimal", "unreachable", "tolerance_not_met", "infeasible")
     assert sol.message
+
+
+# ---- the verdict's branches, with a stand-in solver (no sweep: what settle decides from the envelopes)
+
+def test_envelope_near_but_outside_the_tolerance():
+    """Labels 1 deg steep with a 0.5 deg tolerance: near the target (one envelope bin away), not inside it."""
+    st = np.zeros((3, NS))
+    st[:, S_R] = 6.6e6
+    st[:, S_GAMMA] = [1.0 * DEG, 1.1 * DEG, 40 * DEG]   # a wide range: the envelope bins are ~0.8 deg
+    st[:, S_V] = [7600.0, 7900.0, 5000.0]
+    env = envelope(st, np.ones(3, bool), 6.4e6, 7758.0, 0.0, 0.005, 0.5 * DEG)
+    assert env["near_target"] and not env["inside"]
+    assert math.isnan(env["speed_gap_m_s"]) and env["gamma_gap_deg"] == pytest.approx(0.5)
+
+
+class _Fake:
+    """Solutions with the envelope (inside, near_target, speed gap) each grid is given, keyed by layers."""
+
+    def __init__(self, by_layers, status="tolerance_not_met"):
+        self.by_layers, self.status, self.calls = by_layers, status, []
+
+    def sol(self, problem, inside=False, near=False, gap=math.nan, status=None):
+        import dataclasses
+        from solver.network.solution import Solution
+        env = dict(inside=inside, near_target=near, speed_gap_m_s=gap, gamma_gap_deg=0.3, labels=5,
+                   gamma_deg=[0.5], V_min=[7000.0], V_max=[8000.0], count=[5], target_V=7758.0,
+                   target_gamma_deg=0.0, altitude_m=250e3)
+        if math.isfinite(gap):
+            env.update(V_min_at_target=7758.0 * 1.005 - gap, V_max_at_target=8500.0)
+        fields = {f.name: None for f in dataclasses.fields(Solution)}
+        fields.update(problem=problem, status=status or self.status, message="m", verdict=dict(envelope=env))
+        return Solution(**fields)
+
+    def __call__(self, problem):
+        self.calls.append(problem)
+        return self.sol(problem, **self.by_layers.get(problem.dynamic.layers, {}))
+
+
+def _settle(fake, env):
+    from solver.network.modes.dynamic import DynamicModel
+    from solver.network.verdict import settle
+    p = default_problem()
+    return settle(p, fake.sol(p, **env), fake, DynamicModel)
+
+
+def test_near_target_tries_the_finer_grid_and_takes_its_optimum():
+    fake = _Fake({150: dict(status="optimal", inside=True)})
+    out = _settle(fake, dict(near=True))
+    assert out.status == "optimal" and out.problem.dynamic.layers == 150 and len(fake.calls) == 1
+
+
+def test_near_target_outside_on_the_finer_grid_is_unreachable():
+    fake = _Fake({150: dict(near=True, gap=-700.0)})   # the finer grid: near, too fast, not inside
+    out = _settle(fake, dict(near=True))
+    assert out.status == "unreachable"
+    assert out.verdict["second_grid"]["kind"] == "finer" and "finer grid too" in out.message
+    rows = {r["limit"]: r for r in out.verdict["diagnosis"]}
+    assert rows["propellant"]["tried"] == [0.95, 0.9, 0.8]   # too fast: a solid needs less propellant
+
+
+def test_inside_on_either_grid_stays_a_grid_question():
+    fake = _Fake({150: dict(inside=True)})
+    out = _settle(fake, dict(near=True))
+    assert out.status == "tolerance_not_met" and "refine the grid further" in out.message
+
+
+def test_far_outside_uses_the_coarser_grid_and_adds_propellant_when_slow():
+    fake = _Fake({}, status="tolerance_not_met")
+    out = _settle(fake, dict(gap=300.0))
+    assert out.status == "unreachable" and out.verdict["second_grid"]["kind"] == "coarser"
+    rows = {r["limit"]: r for r in out.verdict["diagnosis"]}
+    assert rows["propellant"]["tried"] == [1.1, 1.25, 1.5]
+
+
+def test_closest_labels_in_tolerance_units():
+    from solver.network.solve import closest_labels
+    from solver.network.sweep import Layer
+    lay = Layer.empty(4)
+    lay.p[:] = [0.0, 0.0, 0.0, np.inf]            # the last label is not reached
+    lay.state[:, S_V] = [7758.0 * 1.02, 7758.0, 7758.0 * 1.001, 7758.0]
+    lay.state[:, S_GAMMA] = [0.0, 2 * DEG, 0.1 * DEG, 0.0]
+    opt = default_problem().options
+    assert closest_labels(lay, 7758.0, 0.0, opt, 3) == [2, 0, 1]

@@ -19,14 +19,15 @@ def envelope(state: np.ndarray, reached: np.ndarray, R0: float, v_f: float, gamm
     """The (gamma, V) envelope of one layer's reached labels, and where the target lies against it.
 
     Returns a JSON-able dict: gamma_deg (bin centres), V_min, V_max, count per bin (empty bins dropped),
-    the layer's altitude, the target, `inside` (labels near the target's flight-path angle reach speeds on
-    both sides of the target's tolerance band, or inside it), and the shortfall: the speed gap (m/s, + when
-    every label near gamma_f is too slow, - when every one is too fast) and the flight-path gap (deg) from
-    the tolerance band to the nearest label.
+    the layer's altitude, the target, `inside` (labels within the flight-path tolerance of gamma_f reach
+    speeds on both sides of the target's speed band, or inside it), `near_target` (the same, counting labels
+    in the neighbouring envelope bins too), and the shortfall: the speed gap (m/s, + when every label near
+    gamma_f is too slow, - when every one is too fast; from the labels within the tolerance when there are
+    any) and the flight-path gap (deg) from the tolerance band to the nearest label.
     """
     st = state[reached]
     out = dict(altitude_m=math.nan, gamma_deg=[], V_min=[], V_max=[], count=[], target_V=float(v_f),
-               target_gamma_deg=math.degrees(gamma_f), labels=int(st.shape[0]), inside=False,
+               target_gamma_deg=math.degrees(gamma_f), labels=int(st.shape[0]), inside=False, near_target=False,
                speed_gap_m_s=math.nan, gamma_gap_deg=math.nan)
     if st.shape[0] == 0:
         return out
@@ -44,16 +45,23 @@ def envelope(state: np.ndarray, reached: np.ndarray, R0: float, v_f: float, gamm
             out["V_min"].append(float(V[sel].min()))
             out["V_max"].append(float(V[sel].max()))
             out["count"].append(int(sel.sum()))
-    # The envelope at gamma_f: labels within the tolerance or the neighbouring bins, whichever is wider.
-    near = np.abs(g - gamma_f) <= max(tg, 1.5 * width)
     out["gamma_gap_deg"] = math.degrees(max(0.0, float(np.min(np.abs(g - gamma_f))) - tg))
-    if near.any():
-        vmin, vmax = float(V[near].min()), float(V[near].max())
-        out["V_min_at_target"], out["V_max_at_target"] = vmin, vmax
-        gap_hi = v_f * (1 - tv) - vmax    # every label too slow
-        gap_lo = vmin - v_f * (1 + tv)    # every label too fast
-        out["speed_gap_m_s"] = float(gap_hi if gap_hi > 0 else (-gap_lo if gap_lo > 0 else 0.0))
-        out["inside"] = bool(gap_hi <= 0 and gap_lo <= 0)
+    # Inside: labels within the flight-path tolerance reach speeds on both sides of the speed band. Near: the
+    # same with the neighbouring envelope bins counted too (a finer grid may then fill the band).
+    for key, sel in (("near_target", np.abs(g - gamma_f) <= max(tg, 1.5 * width)), ("inside", np.abs(g - gamma_f) <= tg)):
+        if sel.any():
+            vmin, vmax = float(V[sel].min()), float(V[sel].max())
+            gap_hi = v_f * (1 - tv) - vmax    # every label too slow
+            gap_lo = vmin - v_f * (1 + tv)    # every label too fast
+            out["V_min_at_target"], out["V_max_at_target"] = vmin, vmax
+            out["speed_gap_m_s"] = float(gap_hi if gap_hi > 0 else (-gap_lo if gap_lo > 0 else 0.0))
+            out[key] = bool(gap_hi <= 0 and gap_lo <= 0)
+        else:
+            out[key] = False
+            if key == "inside":   # no label within the flight-path tolerance: the gap is in gamma
+                out["speed_gap_m_s"] = math.nan
+                out.pop("V_min_at_target", None)
+                out.pop("V_max_at_target", None)
     return out
 
 

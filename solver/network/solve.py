@@ -20,6 +20,9 @@ from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, st
                     within_tolerance)
 
 
+REFINE_STARTS = 4   # top labels, closest to the target first, whose paths the terminal refinement may start from
+
+
 def make_model(problem: Problem) -> ArcModel:
     """The arc model of the problem's mode (an unknown mode, or a rotating-Earth problem, is a ProblemError)."""
     cls = mode_of(problem)
@@ -33,6 +36,16 @@ def make_model(problem: Problem) -> ArcModel:
 def resimulate_solution(sol: Solution) -> Solution:
     """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
     return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, mode_of(sol.problem).flown))
+
+
+def closest_labels(layer, v_f: float, gamma_f: float, opt, k: int) -> list[int]:
+    """The k reached labels of a layer closest to the target, in tolerance units (closest first)."""
+    ev, eg = terminal_errors(layer.state, v_f, gamma_f)
+    sv = opt.speed_tolerance or math.inf
+    sg = opt.gamma_tolerance or math.inf
+    dist = np.where(layer.reached, np.hypot(ev / sv, eg / sg), np.inf)
+    order = np.argsort(dist, kind="stable")[:k]
+    return [int(i) for i in order if np.isfinite(dist[i])]
 
 
 def _refine(model, states, mi, opt):
@@ -83,7 +96,14 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
     states, ids = backtrack(layers, j, idx)
     refined = None
     if status == "tolerance_not_met":
-        refined = _refine(model, states, mi, opt)
+        # The closest label's path may be saturated where it would have to change: try the next ones too.
+        others = [k for k in closest_labels(layers[j], mi.v_f, mi.gamma_f, opt, REFINE_STARTS) if k != idx]
+        for k in [idx] + others[:REFINE_STARTS - 1]:
+            cand = backtrack(layers, j, k) if k != idx else (states, ids)
+            refined = _refine(model, cand[0], mi, opt)
+            if refined is not None:
+                idx, ids = k, cand[1]
+                break
         if refined is not None:
             states, info = refined
             status = "optimal"
@@ -99,6 +119,7 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
     env = envelope(top.state, top.reached, mi.R0, mi.v_f, mi.gamma_f, opt.speed_tolerance, opt.gamma_tolerance)
     env.update(layer=j, top_layer=j == n - 1)
     env["inside"] = env["inside"] and j == n - 1
+    env["near_target"] = env["near_target"] and j == n - 1
     evidence = dict(envelope=env)
     labels, parent, pos = stack_field(layers, n)
     t_total = time.perf_counter() - t0

@@ -24,6 +24,9 @@ RELAXATIONS = (
     ("pitch_rate_max", "pitch-rate limit", (2.0, 4.0)),
     ("propellant", "propellant (both stages)", (1.1, 1.25, 1.5)),
 )
+#: A solid motor cannot be cut off: a vehicle that reaches the target's flight-path angle too fast needs less
+#: propellant, not more. The propellant factors tried then.
+OFFLOAD = (0.95, 0.9, 0.8)
 ALPHA_MAX_CAP_RAD = math.radians(60.0)   # a relaxed alpha_max stays inside the aero tables' span
 #: The second grid against the one solved (ArcModel.rescaled factors), and the one tried when the target is inside.
 COARSE = dict(layers=0.5, bins=0.375, speed=1.5, controls=0.5, labels=0.5)
@@ -55,18 +58,28 @@ def relaxed(problem: Problem, name: str, f: float) -> Problem | None:
     return problem.replace(vehicle=dataclasses.replace(v, stages=stages))
 
 
-def reachable(sol) -> bool:
-    return sol.status == "optimal" or bool(sol.verdict.get("envelope", {}).get("inside"))
+def reachable(sol, lenient: bool = False) -> bool:
+    """Optimal, or the target inside the envelope (lenient: or next to it)."""
+    env = sol.verdict.get("envelope", {})
+    return sol.status == "optimal" or bool(env.get("inside")) or (lenient and bool(env.get("near_target")))
 
 
-def binding_limits(problem: Problem, solve_fn: Callable, mode) -> list[dict]:
-    """Each limit's relaxation on `problem` (already the coarse grid): the smallest factor that reaches the target.
+def ladders(too_fast: bool) -> list[tuple[str, str, tuple]]:
+    """RELAXATIONS, with the propellant offloaded (OFFLOAD) when the labels reach the target too fast."""
+    return [(n, lab, OFFLOAD if n == "propellant" and too_fast else f) for n, lab, f in RELAXATIONS]
 
-    The largest factor is tried first; a limit whose largest relaxation does not reach the target is not
-    binding on its own (one solve). Otherwise the factors are tried from the smallest up.
+
+def binding_limits(problem: Problem, solve_fn: Callable, mode, too_fast: bool = False,
+                   lenient: bool = False) -> list[dict]:
+    """Each limit's relaxation on `problem` (already the coarse grid): the smallest change that reaches the target.
+
+    The largest change is tried first; a limit whose largest relaxation does not reach the target is not
+    binding on its own (one solve). Otherwise the factors are tried from the smallest change up. too_fast:
+    the propellant is offloaded instead of added. lenient: a relaxation that brings labels next to the target
+    counts (when the unrelaxed coarse grid has none there: the coarse grid rarely fills the tolerance band).
     """
     out = []
-    for name, label, factors in RELAXATIONS:
+    for name, label, factors in ladders(too_fast):
         factors = [f for f in factors if relaxed(problem, name, f) is not None]
         if not factors:
             note = "off" if relaxed(problem, name, 1.0) is None else "at the top of its range"
@@ -74,10 +87,10 @@ def binding_limits(problem: Problem, solve_fn: Callable, mode) -> list[dict]:
             continue
         top = solve_fn(mode.evidence(relaxed(problem, name, factors[-1])))
         row = dict(limit=name, label=label, binding=False, tried=list(factors))
-        if reachable(top):
+        if reachable(top, lenient):
             for f in factors:
                 sol = top if f == factors[-1] else solve_fn(mode.evidence(relaxed(problem, name, f)))
-                if reachable(sol):
+                if reachable(sol, lenient):
                     row.update(binding=True, factor=f, status=sol.status, value=_value(relaxed(problem, name, f), name))
                     break
         out.append(row)
@@ -98,7 +111,7 @@ def _value(problem: Problem, name: str) -> str:
 def binding_text(rows: list[dict]) -> str:
     named = [f"{r['label']} x{r['factor']:g} ({r['value']})" for r in rows if r.get("binding")]
     if not named:
-        tried = ", ".join(f"x{factors[-1]:g} {label}" for _, label, factors in RELAXATIONS)
+        tried = ", ".join(f"x{r['tried'][-1]:g} {r['label']}" for r in rows if r.get("tried"))
         return f"no single limit relaxed alone (up to {tried}) reaches it"
     return "reachable with " + "; or ".join(named)
 
@@ -106,14 +119,18 @@ def binding_text(rows: list[dict]) -> str:
 def settle(problem: Problem, sol, solve_fn: Callable, mode):
     """The final Solution for a solve whose goal missed the tolerances (status tolerance_not_met or infeasible).
 
-    Target inside the envelope: the finer grid's solution if it meets the tolerances, else sol with the
-    finer grid named. Target outside it: a second, coarser grid; outside there too, status `unreachable`
-    with both envelopes and the binding limits in sol.verdict. mode: the problem's ArcModel class (its
-    rescaled, evidence and grid_text).
+    Target inside the envelope, or next to it: the finer grid's solution if it meets the tolerances; else,
+    inside on either grid, sol with the finer grid named; outside on both, status `unreachable`. Target
+    well outside: a second, coarser grid; outside there too, status `unreachable`. An unreachable verdict
+    carries both grids' envelopes (the second in verdict["second_grid"], with its "kind") and the binding
+    limits, found on the coarser grid. mode: the problem's ArcModel class (its rescaled, evidence and
+    grid_text).
     """
     env = sol.verdict["envelope"]
     verdict = dict(sol.verdict)
-    if env["inside"]:
+    coarse = mode.rescaled(problem, **COARSE)
+    if env["inside"] or env.get("near_target"):
+        # Labels at or next to the target: a finer grid may fill the tolerance band.
         fine = mode.rescaled(problem, **FINE)
         fsol = solve_fn(fine)
         grid = mode.grid_text(fine)
@@ -121,20 +138,33 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
             fv = dict(fsol.verdict, refined_from=mode.grid_text(problem))
             return dataclasses.replace(fsol, verdict=fv, message=f"{fsol.message}; on a finer grid ({grid}): the "
                                        f"documented grid's labels surrounded the target but none met the tolerances")
-        verdict["finer_grid"] = dict(grid=grid, status=fsol.status, envelope=fsol.verdict["envelope"])
-        msg = (f"{sol.message}. The target lies inside the reachable envelope but no label meets the tolerances, "
-               f"also on a finer grid ({grid}); refine the grid further")
-        return dataclasses.replace(sol, verdict=verdict, message=msg)
-    coarse = mode.rescaled(problem, **COARSE)
-    csol = solve_fn(mode.evidence(coarse))
-    cenv = csol.verdict["envelope"]
-    verdict["second_grid"] = dict(grid=mode.grid_text(coarse), status=csol.status, envelope=cenv)
-    if reachable(csol):
-        msg = (f"{sol.message}. The coarser grid ({verdict['second_grid']['grid']}) reaches the target but this one "
-               f"does not: refine the grid")
-        return dataclasses.replace(sol, verdict=verdict, message=msg)
-    rows = binding_limits(coarse, solve_fn, mode)
+        fenv = fsol.verdict["envelope"]
+        verdict["finer_grid"] = dict(grid=grid, status=fsol.status, envelope=fenv)
+        if env["inside"] or fenv["inside"] or not mode.refines(problem):
+            where = "inside" if env["inside"] or fenv["inside"] else "next to"
+            msg = (f"{sol.message}. The target lies {where} the reachable envelope but no label meets the tolerances, "
+                   f"also on a finer grid ({grid}); refine the grid further"
+                   + ("" if mode.refines(problem) else ", or turn the terminal refinement on"))
+            return dataclasses.replace(sol, verdict=verdict, message=msg)
+        # Outside the envelope on this grid and on the finer one, the refinement tried on both: two
+        # resolutions agree.
+        verdict["second_grid"] = second = dict(verdict["finer_grid"], kind="finer")
+        senv = fenv
+    else:
+        csol = solve_fn(mode.evidence(coarse))
+        senv = csol.verdict["envelope"]
+        verdict["second_grid"] = second = dict(grid=mode.grid_text(coarse), status=csol.status, envelope=senv,
+                                               kind="coarser")
+        if reachable(csol):
+            msg = (f"{sol.message}. The coarser grid ({second['grid']}) reaches the target but this one "
+                   f"does not: refine the grid")
+            return dataclasses.replace(sol, verdict=verdict, message=msg)
+    gaps = [e.get("speed_gap_m_s") for e in (env, senv)]
+    too_fast = next((g < 0 for g in gaps if g is not None and math.isfinite(g)), False)
+    # Next to the target already (on the coarse grid, or on the grids solved): only inside counts.
+    lenient = second["kind"] == "coarser" and not senv.get("near_target")
+    rows = binding_limits(coarse, solve_fn, mode, too_fast=too_fast, lenient=lenient)
     verdict["diagnosis"] = rows
     verdict["binding"] = binding_text(rows)
-    msg = (f"unreachable: {describe(env)}; on a coarser grid too ({describe(cenv)}). {verdict['binding']}")
+    msg = f"unreachable: {describe(env)}; on a {second['kind']} grid too ({describe(senv)}). {verdict['binding']}"
     return dataclasses.replace(sol, status="unreachable", message=msg, verdict=verdict)

@@ -79,6 +79,11 @@ class ArcModel(abc.ABC):
         return problem.replace(options=dict(resimulate=False))
 
     @classmethod
+    def refines(cls, problem: Problem) -> bool:
+        """Whether a solve refines a goal that misses the tolerances (the `refine` method is on)."""
+        return False
+
+    @classmethod
     def grid_text(cls, problem: Problem) -> str:
         """The grid's size, for messages."""
         return f"{cls.layers(problem)} layers"

@@ -92,6 +92,10 @@ class DynamicModel(ArcModel):
         return super().evidence(problem).replace(dynamic=dict(refine_arcs=0))
 
     @classmethod
+    def refines(cls, problem: Problem) -> bool:
+        return problem.dynamic.refine_arcs > 0
+
+    @classmethod
     def grid_text(cls, problem: Problem) -> str:
         d = problem.dynamic
         return (f"{d.layers} layers, {d.gamma_bins} gamma bins, {problem.speed_bin:.1f} m/s speed bins, "

@@ -5,6 +5,11 @@
     python bench/family.py --members 00_default,04_*    # names or globs of the member files
     python bench/family.py --quick --members 00_default # small collocation mesh, one network solve
     python bench/family.py --no-collocation             # the network only
+    python bench/family.py --reuse-collocation bench/results/family.json   # the network; collocation rows from a run
+
+The collocation rows of a previous run can be reused (--reuse-collocation): they do not depend on the network's
+code except through the "network" guess, and the best margin is the reference. The JSON then records the file,
+its date and the members whose file changed since (their rows are not reused).
 
 Each member file is solved as it is (solver.solve(load_problem(path)): the default grid, re-simulation on),
 then by direct collocation (solver.baselines.collocation) from each initial guess: "linear", "program" and
@@ -19,7 +24,9 @@ from __future__ import annotations
 
 import argparse
 import fnmatch
+import hashlib
 import inspect
+import json
 import math
 import os
 import statistics
@@ -91,6 +98,16 @@ def run_network(path: Path, repeats: int) -> tuple[dict, object]:
     env = sol.verdict.get("envelope") or {}
     row["envelope"] = {k: env.get(k) for k in ("inside", "speed_gap_m_s", "gamma_gap_deg") if k in env}
     return row, (prob, sol)
+
+
+def file_sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def reused_collocation(path: Path) -> tuple[dict, str, list]:
+    """({member: row}, the run's date, [members re-run]) of an earlier family.json."""
+    data = json.loads(path.read_text())
+    return data["members"], data.get("when", "?"), []
 
 
 def network_guess_supported() -> bool:
@@ -180,7 +197,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="network solves per member (median; default 3, "
                                                               "1 with --quick)")
     ap.add_argument("--out", type=Path, default=RESULTS, help="JSON file; the markdown table goes beside it (.md)")
+    ap.add_argument("--reuse-collocation", type=Path, default=None, metavar="JSON",
+                    help="take the collocation rows from this earlier family.json instead of running them")
     a = ap.parse_args(argv)
+    reused = reused_collocation(a.reuse_collocation) if a.reuse_collocation else None
     files = members(a.members)
     repeats = max(1, a.repeats if a.repeats is not None else (1 if a.quick else 3))
     mesh = QUICK_MESH if a.quick else None
@@ -196,9 +216,13 @@ def main(argv=None) -> int:
         print(f"[{i}/{len(files)}] {f.stem}: {net['status']}, margin {_f(net['margin_kg'], '.1f')} kg, "
               f"{net['solve_s']:.2f} s" + (f" -- {net['reason']}" if net["reason"] else ""),
               file=sys.stderr, flush=True)
-        row = dict(file=f"assets/vehicles/family/{f.name}", network=net)
+        row = dict(file=f"assets/vehicles/family/{f.name}", file_sha=file_sha(f), network=net)
         if collocation:
-            col = run_collocation(prob, sol, mesh)
+            col = reused[0].get(f.stem, {}).get("collocation") if reused else None
+            if reused and (col is None or reused[0][f.stem].get("file_sha") not in (None, file_sha(f))):
+                reused[2].append(f.stem)
+                col = None
+            col = col if col is not None else run_collocation(prob, sol, mesh)
             best, guess = best_collocation(col)
             row.update(collocation=col, best_collocation_kg=best, best_collocation_guess=guess,
                        network_over_collocation_pct=(100 * net["margin_kg"] / best
@@ -208,11 +232,18 @@ def main(argv=None) -> int:
     md = table(rows, collocation)
     note = (f"Network: the documented default grid, median of {repeats} solve(s), re-simulation on. "
             + (f"Collocation: {'quick mesh %d/%d' % mesh if mesh else 'default mesh'}, one call per guess "
-               "(wall time includes building the NLP). "
+               "(wall time includes building the NLP)"
+               + (f", reused from `{a.reuse_collocation}` (its run of {reused[1]}; re-run for: "
+                  f"{', '.join(reused[2]) or 'none'}). " if reused else ". ")
                if collocation else "Collocation not run. ")
             + "Margin: stage-2 propellant left (kg); n/a for a collocation run that failed or missed the tolerances.")
     print(md)
-    write_results(a.out, load, repeats=repeats, quick=a.quick, collocation=collocation,
+    if reused:
+        extra = dict(collocation_reused_from=str(a.reuse_collocation), collocation_reused_run=reused[1],
+                     collocation_rerun=reused[2])
+    else:
+        extra = {}
+    write_results(a.out, load, repeats=repeats, quick=a.quick, collocation=collocation, **extra,
                   collocation_mesh=list(mesh) if mesh else "default", network_guess=network_guess_supported(),
                   members=jsonable(rows))
     atomic_write(a.out.with_suffix(".md"), f"# Problem family (`python bench/family.py`)\n\n{note}\n\n{md}\n")

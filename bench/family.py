@@ -107,7 +107,8 @@ def file_sha(path: Path) -> str:
 def reused_collocation(path: Path) -> tuple[dict, str, list]:
     """({member: row}, the run's date, [members re-run]) of an earlier family.json."""
     data = json.loads(path.read_text())
-    return data["members"], data.get("when", "?"), []
+    # A file that itself reused its collocation rows names the run they came from.
+    return data["members"], data.get("collocation_reused_run", data.get("when", "?")), []
 
 
 def network_guess_supported() -> bool:

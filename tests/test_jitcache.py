@@ -40,3 +40,13 @@ def test_numba_cache_dir_set_by_the_user_wins(tmp_path):
     code = "import solver.model.constants; from numba.core import config; print(config.CACHE_DIR)"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
     assert out.strip() == str(tmp_path / "mine")
+
+
+def test_prune_removes_only_stale_keyed_folders(tmp_path):
+    keep, old, fresh, other = (tmp_path / n for n in ("a" * 16, "b" * 16, "c" * 16, "notes"))
+    for d in (keep, old, fresh, other):
+        d.mkdir()
+    os.utime(old, (0, 0))
+    os.utime(other, (0, 0))
+    jitcache.prune(keep)
+    assert keep.is_dir() and fresh.is_dir() and other.is_dir() and not old.exists()

@@ -14,6 +14,7 @@ from pathlib import Path
 SOLVER_ROOT = Path(__file__).resolve().parents[1]
 KERNEL_PACKAGES = ("model", "network", "baselines")   # the solver packages that define or inline kernels
 CACHE_ROOT_ENV = "ASCENT_NUMBA_CACHE"   # optional parent folder of the keyed caches
+STALE_DAYS = 30.0                       # a keyed folder unused this long is removed
 
 
 def source_key(root: Path = SOLVER_ROOT) -> str:
@@ -31,9 +32,26 @@ def cache_dir() -> Path:
     return Path(base) / source_key()
 
 
+def prune(keep: Path, max_age_days: float = STALE_DAYS) -> None:
+    """Remove the other keyed folders beside `keep` untouched for max_age_days (older versions' kernels)."""
+    import shutil
+    import time
+    cutoff = time.time() - max_age_days * 86400.0
+    try:
+        for d in keep.parent.iterdir():
+            if d != keep and d.is_dir() and len(d.name) == 16 and d.stat().st_mtime < cutoff:
+                shutil.rmtree(d, ignore_errors=True)
+    except OSError:   # a missing or read-only cache root: nothing to prune
+        pass
+
+
 def configure() -> None:
     """Point Numba's cache at cache_dir(), unless NUMBA_CACHE_DIR is set. Call before any kernel is defined."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     from numba.core import config
-    config.CACHE_DIR = str(cache_dir())
+    d = cache_dir()
+    config.CACHE_DIR = str(d)
+    if d.is_dir():
+        os.utime(d)   # in use: not stale
+    prune(d)

@@ -9,17 +9,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from . import rotating
 from .constants import IMPACT_ALTITUDE_M, STALL_SPEED_M_S
-from .params import P_AP_T0, P_DROP1, P_LPN_X, P_LPN_Z, P_MU, P_OMEGA, P_R0, P_T1, P_T2, P_T_LIFT, Tables, pack
+from .params import P_AP_T0, P_LPN_X, P_LPN_Z, P_MU, P_OMEGA, P_R0, P_T1, P_T2, P_T_LIFT, Tables, pack
 from .physics import alpha_program, stage_at
 from .problem import Problem
 from .rotating_eom import (CTL_ALPHA, CTL_ALPHA_SAT, CTL_THETA, D_ALPHA, D_ALPHA_TOTAL, D_DRAG, D_GAMMA_P, D_LIFT,
                            D_MACH, D_Q, D_SIDESLIP, D_THETA, D_THRUST, D_VREL, diagnostics, rhs)
 from .schema import ProblemError
-from .simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha
+from .simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, integrate_segments
 from .trajectory import pitch_rate, stage2_propellant_left
 
 RTOL = 1e-10
@@ -182,42 +181,14 @@ def fly_rotating(problem: Problem, control, t_span: tuple[float, float] | None =
     ev_target.terminal, ev_target.direction = True, 1
     events = [ev_impact, ev_stall] + ([ev_target] if stop_altitude is not None else [])
 
-    ts, ys, status = [np.array([t_start])], [y[None, :]], "ok"
-    for a, b in zip(edges[:-1], edges[1:]):
-        if a > t_start and a == P[P_T1]:
-            y = y.copy()
-            y[6] -= P[P_DROP1]
-        stage = stage_at(0.5 * (a + b), P)
+    def make_fun(a, b, stage):
         mode, u_mid = ctl.mode_at(0.5 * (a + b))   # the hold's end is a break: one mode a segment
         if mode != ctl.mode:   # held attitude
-            fun = lambda t, yy, _s=stage, _u=u_mid: rhs(t, yy, _u, CTL_THETA, _s, P, *tab)
-        else:
-            fun = lambda t, yy, _s=stage: rhs(t, yy, ctl(t), ctl.mode, _s, P, *tab)
-        te = None if t_eval is None else t_eval[(t_eval > a) & (t_eval <= b)]
-        te_run = None if te is None else np.union1d(te, [b])   # the segment's end, so the next starts there
-        sol = solve_ivp(fun, (a, b), y, method="DOP853", rtol=rtol, atol=atol, t_eval=te_run, events=events,
-                        max_step=max_step)
-        st, sy = np.asarray(sol.t, float), np.asarray(sol.y, float).reshape(7, -1)
-        keep = slice(1, None) if te is None else np.isin(st, te)
-        ts.append(st[keep])
-        ys.append(sy[:, keep].T)
-        if sol.status == 1:
-            for k, name in enumerate(("impact", "stalled", "target_altitude")):
-                if k < len(sol.t_events) and sol.t_events[k].size:
-                    status = name
-                    if te is not None:
-                        ts.append(sol.t_events[k][:1])
-                        ys.append(np.asarray(sol.y_events[k][:1], float).reshape(1, 7))
-                    break
-            break
-        if not sol.success:
-            status = "failed"
-            break
-        y = sy[:, -1].copy()
-    t = np.concatenate(ts)
-    Y = np.concatenate(ys)
-    order = np.argsort(t, kind="stable")
-    out = rotating_columns(problem, t[order], Y[order], ctl, P, tab)
+            return lambda t, yy, _s=stage, _u=u_mid: rhs(t, yy, _u, CTL_THETA, _s, P, *tab)
+        return lambda t, yy, _s=stage: rhs(t, yy, ctl(t), ctl.mode, _s, P, *tab)
+    t, Y, status = integrate_segments(make_fun, edges, y, t_start, events, t_eval, P, mass_index=6,
+                                      drop_at_start=False, rtol=rtol, atol=atol, max_step=max_step)
+    out = rotating_columns(problem, t, Y, ctl, P, tab)
     out["status"] = status
     out["elements"] = rotating.orbit_elements(out["r"][-1], out["v"][-1], P[P_MU])
     out["figures"] = rotating_figures(problem, out, P)

@@ -93,52 +93,38 @@ def _rhs_factory(control, P, tab, stage):
     return rhs
 
 
-def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=None,
-        stop_altitude: float | None = None, P=None, tab=None, max_step: float = np.inf) -> Flight:
-    """Integrate from (t_start, y0) to t_end; stop early at impact, at V <= 0 or at stop_altitude (m)."""
-    if P is None:
-        P, tab = pack(problem)
-    R0 = P[P_R0]
-    breaks = [b for b in np.concatenate([control.breaks, [P[P_T1], P[P_T2]]]) if t_start < b < t_end]
-    edges = np.unique(np.concatenate([[t_start], breaks, [t_end]]))
-    t_eval = None if t_eval is None else np.asarray(t_eval, float)
-    ts, ys = [np.array([t_start])], [np.asarray(y0, float)[None, :]]
+EVENT_NAMES = ("impact", "stalled", "target_altitude")   #: the terminal events of a flight, in that order
+
+
+def integrate_segments(make_fun, edges, y0, t_start: float, events, t_eval, P, *, mass_index: int,
+                       drop_at_start: bool, rtol: float, atol, max_step: float):
+    """solve_ivp (DOP853) over the segments between edges: one right-hand side a segment (make_fun(a, b,
+    stage)), stage 1's inert mass dropped from y[mass_index] where a segment starts at t1 (at t_start too
+    with drop_at_start), stopped at the first terminal event (events: impact, stall[, target altitude]).
+
+    With t_eval only those times are kept (and an event's point). Returns (t, Y, status) in time order,
+    status "ok", an EVENT_NAMES entry or "failed".
+    """
     y = np.asarray(y0, float).copy()
+    ts, ys = [np.array([t_start])], [y[None, :].copy()]
     status = "ok"
-
-    def ev_impact(t, y):
-        return y[3] - R0 - IMPACT_ALTITUDE_M
-    ev_impact.terminal, ev_impact.direction = True, -1
-
-    def ev_stall(t, y):
-        return y[0] - STALL_SPEED_M_S
-    ev_stall.terminal, ev_stall.direction = True, -1
-
-    def ev_target(t, y):
-        return y[3] - R0 - stop_altitude
-    ev_target.terminal, ev_target.direction = True, 1
-    events = [ev_impact, ev_stall] + ([ev_target] if stop_altitude is not None else [])
-
     for a, b in zip(edges[:-1], edges[1:]):
-        if abs(a - P[P_T1]) < 1e-12 and a > t_start - 1e-12:
-            y[2] -= P[P_DROP1]
+        at_t1 = abs(a - P[P_T1]) < 1e-12 if drop_at_start else (a > t_start and a == P[P_T1])
+        if at_t1 and a > t_start - 1e-12:
+            y = y.copy()
+            y[mass_index] -= P[P_DROP1]
         stage = stage_at(0.5 * (a + b), P)
         te = None if t_eval is None else t_eval[(t_eval > a) & (t_eval <= b)]
         # The segment's end is always evaluated, so the next segment starts exactly there.
         te_run = None if te is None else np.union1d(te, [b])
-        sol = solve_ivp(_rhs_factory(control, P, tab, stage), (a, b), y, method="DOP853", rtol=RTOL, atol=ATOL,
-                        t_eval=te_run, events=events, max_step=max_step, dense_output=False)
-        sy = np.asarray(sol.y, float).reshape(y.size, -1)
-        st = np.asarray(sol.t, float)
-        if te is None:
-            ts.append(st[1:])
-            ys.append(sy[:, 1:].T)
-        else:
-            keep = np.isin(st, te)
-            ts.append(st[keep])
-            ys.append(sy[:, keep].T)
+        sol = solve_ivp(make_fun(a, b, stage), (a, b), y, method="DOP853", rtol=rtol, atol=atol, t_eval=te_run,
+                        events=events, max_step=max_step, dense_output=False)
+        st, sy = np.asarray(sol.t, float), np.asarray(sol.y, float).reshape(y.size, -1)
+        keep = slice(1, None) if te is None else np.isin(st, te)
+        ts.append(st[keep])
+        ys.append(sy[:, keep].T)
         if sol.status == 1:
-            for k, name in enumerate(("impact", "stalled", "target_altitude")):
+            for k, name in enumerate(EVENT_NAMES):
                 if k < len(sol.t_events) and sol.t_events[k].size:
                     status = name
                     if te is not None:
@@ -153,7 +139,36 @@ def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=N
     t = np.concatenate(ts)
     Y = np.concatenate(ys)
     order = np.argsort(t, kind="stable")
-    t, Y = t[order], Y[order]
+    return t[order], Y[order], status
+
+
+def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=None,
+        stop_altitude: float | None = None, P=None, tab=None, max_step: float = np.inf) -> Flight:
+    """Integrate from (t_start, y0) to t_end; stop early at impact, at V <= 0 or at stop_altitude (m)."""
+    if P is None:
+        P, tab = pack(problem)
+    R0 = P[P_R0]
+    breaks = [b for b in np.concatenate([control.breaks, [P[P_T1], P[P_T2]]]) if t_start < b < t_end]
+    edges = np.unique(np.concatenate([[t_start], breaks, [t_end]]))
+    t_eval = None if t_eval is None else np.asarray(t_eval, float)
+
+    def ev_impact(t, y):
+        return y[3] - R0 - IMPACT_ALTITUDE_M
+    ev_impact.terminal, ev_impact.direction = True, -1
+
+    def ev_stall(t, y):
+        return y[0] - STALL_SPEED_M_S
+    ev_stall.terminal, ev_stall.direction = True, -1
+
+    def ev_target(t, y):
+        return y[3] - R0 - stop_altitude
+    ev_target.terminal, ev_target.direction = True, 1
+    events = [ev_impact, ev_stall] + ([ev_target] if stop_altitude is not None else [])
+
+    def make_fun(a, b, stage):
+        return _rhs_factory(control, P, tab, stage)
+    t, Y, status = integrate_segments(make_fun, edges, y0, t_start, events, t_eval, P, mass_index=2,
+                                      drop_at_start=True, rtol=RTOL, atol=ATOL, max_step=max_step)
     alpha = np.array([control(tt, yy, P, tab) for tt, yy in zip(t, Y)])
     return Flight(t=t, y=Y, alpha=alpha, status=status, R0=R0)
 

@@ -96,6 +96,8 @@ def test_envelope_near_but_outside_the_tolerance():
     env = envelope(st, np.ones(3, bool), 6.4e6, 7758.0, 0.0, 0.005, 0.5 * DEG)
     assert env["near_target"] and not env["inside"]
     assert math.isnan(env["speed_gap_m_s"]) and env["gamma_gap_deg"] == pytest.approx(0.5)
+    from solver.network.envelope import describe
+    assert "edge of the reachable envelope" in describe(env) and "0.50 deg beyond" in describe(env)
 
 
 class _Fake:

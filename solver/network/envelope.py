@@ -71,6 +71,9 @@ def describe(env: dict) -> str:
         return "no label reached the layer"
     if env["inside"]:
         return "the target lies inside the reachable envelope"
+    if env.get("near_target") and not math.isfinite(env["speed_gap_m_s"]):
+        return (f"the target lies at the edge of the reachable envelope: the nearest labels are "
+                f"{env['gamma_gap_deg']:.2f} deg beyond the flight-path tolerance")
     if not math.isfinite(env["speed_gap_m_s"]):
         return (f"no label reaches the target flight-path angle {env['target_gamma_deg']:.2f} deg "
                 f"(nearest {env['gamma_gap_deg']:.2f} deg beyond the tolerance)")

@@ -168,3 +168,22 @@ def test_closest_labels_in_tolerance_units():
     lay.state[:, S_GAMMA] = [0.0, 2 * DEG, 0.1 * DEG, 0.0]
     opt = default_problem().options
     assert closest_labels(lay, 7758.0, 0.0, opt, 3) == [2, 0, 1]
+
+
+def test_binding_search_bisects_the_ladder():
+    """Reachable from q*alpha x2 on: the search names x2, with one solve a ladder step it needs."""
+    from solver.network.modes.dynamic import DynamicModel
+    from solver.network.verdict import binding_limits
+    base = default_problem()
+    calls = []
+
+    class ByLimit(_Fake):
+        def __call__(self, problem):
+            calls.append(problem)
+            ok = problem.constraints.q_alpha_max >= 2 * base.constraints.q_alpha_max
+            return self.sol(problem, status="optimal" if ok else "tolerance_not_met", gap=300.0)
+
+    rows = {r["limit"]: r for r in binding_limits(base, ByLimit({}), DynamicModel)}
+    assert rows["q_alpha_max"]["binding"] and rows["q_alpha_max"]["factor"] == 2.0
+    assert not rows["alpha_max"]["binding"] and not rows["propellant"]["binding"]
+    assert len(calls) == 3 + 1 + 1 + 1   # q*alpha: x3, x2, x1.5; the others: their largest step only

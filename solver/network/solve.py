@@ -20,7 +20,7 @@ from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, st
                     within_tolerance)
 
 
-REFINE_STARTS = 4   # top labels, closest to the target first, whose paths the terminal refinement may start from
+REFINE_STARTS = 8   # top labels, closest to the target first, whose paths the terminal refinement may start from
 
 
 def make_model(problem: Problem) -> ArcModel:
@@ -36,6 +36,10 @@ def make_model(problem: Problem) -> ArcModel:
 def resimulate_solution(sol: Solution) -> Solution:
     """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
     return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, mode_of(sol.problem).flown))
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
 
 
 def closest_labels(layer, v_f: float, gamma_f: float, opt, k: int) -> list[int]:
@@ -98,7 +102,7 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
     if status == "tolerance_not_met":
         # The closest label's path may be saturated where it would have to change: try the next ones too.
         others = [k for k in closest_labels(layers[j], mi.v_f, mi.gamma_f, opt, REFINE_STARTS) if k != idx]
-        for k in [idx] + others[:REFINE_STARTS - 1]:
+        for start, k in enumerate([idx] + others[:REFINE_STARTS - 1]):
             cand = backtrack(layers, j, k) if k != idx else (states, ids)
             refined = _refine(model, cand[0], mi, opt)
             if refined is not None:
@@ -106,9 +110,11 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
                 break
         if refined is not None:
             states, info = refined
+            info["start"] = start   # 0: the goal label; n: the n-th next closest top label
             status = "optimal"
+            which = "its" if start == 0 else f"the {_ordinal(start + 1)} closest top label's"
             msg = (f"the network's closest top label missed the terminal tolerances; refining the commanded alpha "
-                   f"of its last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
+                   f"of {which} last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
     wp = model.waypoints(states)
     traj = build_trajectory(problem, wp)
     summary = terminal_figures(problem, traj, model.P)

@@ -21,6 +21,7 @@ from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, st
 
 
 REFINE_STARTS = 8   # top labels, closest to the target first, whose paths the terminal refinement may start from
+REFINE_REACH = 10.0  # tolerance units (hypot of the V and gamma errors): labels farther off are not refined
 
 
 def make_model(problem: Problem) -> ArcModel:
@@ -42,14 +43,14 @@ def _ordinal(n: int) -> str:
     return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
 
 
-def closest_labels(layer, v_f: float, gamma_f: float, opt, k: int) -> list[int]:
-    """The k reached labels of a layer closest to the target, in tolerance units (closest first)."""
+def closest_labels(layer, v_f: float, gamma_f: float, opt, k: int, reach: float = math.inf) -> list[int]:
+    """The k reached labels of a layer closest to the target, within `reach` tolerance units (closest first)."""
     ev, eg = terminal_errors(layer.state, v_f, gamma_f)
     sv = opt.speed_tolerance or math.inf
     sg = opt.gamma_tolerance or math.inf
     dist = np.where(layer.reached, np.hypot(ev / sv, eg / sg), np.inf)
     order = np.argsort(dist, kind="stable")[:k]
-    return [int(i) for i in order if np.isfinite(dist[i])]
+    return [int(i) for i in order if dist[i] <= reach]
 
 
 def _refine(model, states, mi, opt):
@@ -101,18 +102,21 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
     refined = None
     if status == "tolerance_not_met":
         # The closest label's path may be saturated where it would have to change: try the next ones too.
-        others = [k for k in closest_labels(layers[j], mi.v_f, mi.gamma_f, opt, REFINE_STARTS) if k != idx]
-        for start, k in enumerate([idx] + others[:REFINE_STARTS - 1]):
-            cand = backtrack(layers, j, k) if k != idx else (states, ids)
+        # Labels many tolerances off are not refined: the last arcs cannot move the end that far.
+        near = closest_labels(layers[j], mi.v_f, mi.gamma_f, opt, REFINE_STARTS, REFINE_REACH)
+        goal = idx
+        starts = ([goal] if goal in near else []) + [k for k in near if k != goal]
+        for k in starts[:REFINE_STARTS]:
+            cand = backtrack(layers, j, k) if k != goal else (states, ids)
             refined = _refine(model, cand[0], mi, opt)
             if refined is not None:
                 idx, ids = k, cand[1]
                 break
         if refined is not None:
             states, info = refined
-            info["start"] = start   # 0: the goal label; n: the n-th next closest top label
+            info["start"] = "goal" if idx == goal else near.index(idx) + 1   # or its rank among the closest
             status = "optimal"
-            which = "its" if start == 0 else f"the {_ordinal(start + 1)} closest top label's"
+            which = "its" if idx == goal else f"the {_ordinal(near.index(idx) + 1)} closest top label's"
             msg = (f"the network's closest top label missed the terminal tolerances; refining the commanded alpha "
                    f"of {which} last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
     wp = model.waypoints(states)

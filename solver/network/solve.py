@@ -21,7 +21,8 @@ from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, st
 
 
 REFINE_STARTS = 8   # top labels, closest to the target first, whose paths the terminal refinement may start from
-REFINE_REACH = 10.0  # tolerance units (hypot of the V and gamma errors): labels farther off are not refined
+REFINE_REACH = 10.0  # gamma tolerances: other top labels farther off in gamma are not refined (a speed error the
+                     # last burning arcs fix easily: near burnout the vehicle gains some 100 m/s a second)
 
 
 def make_model(problem: Problem) -> ArcModel:
@@ -44,13 +45,14 @@ def _ordinal(n: int) -> str:
 
 
 def closest_labels(layer, v_f: float, gamma_f: float, opt, k: int, reach: float = math.inf) -> list[int]:
-    """The k reached labels of a layer closest to the target, within `reach` tolerance units (closest first)."""
+    """The k reached labels of a layer closest to the target in tolerance units, closest first, among those
+    within `reach` gamma tolerances of gamma_f."""
     ev, eg = terminal_errors(layer.state, v_f, gamma_f)
     sv = opt.speed_tolerance or math.inf
     sg = opt.gamma_tolerance or math.inf
-    dist = np.where(layer.reached, np.hypot(ev / sv, eg / sg), np.inf)
+    dist = np.where(layer.reached & (np.abs(eg) <= reach * sg), np.hypot(ev / sv, eg / sg), np.inf)
     order = np.argsort(dist, kind="stable")[:k]
-    return [int(i) for i in order if dist[i] <= reach]
+    return [int(i) for i in order if np.isfinite(dist[i])]
 
 
 def _refine(model, states, mi, opt):
@@ -102,10 +104,10 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
     refined = None
     if status == "tolerance_not_met":
         # The closest label's path may be saturated where it would have to change: try the next ones too.
-        # Labels many tolerances off are not refined: the last arcs cannot move the end that far.
+        # The goal label always; other labels far off in gamma are not: the last arcs cannot turn that far.
         near = closest_labels(layers[j], mi.v_f, mi.gamma_f, opt, REFINE_STARTS, REFINE_REACH)
         goal = idx
-        starts = ([goal] if goal in near else []) + [k for k in near if k != goal]
+        starts = [goal] + [k for k in near if k != goal]
         for k in starts[:REFINE_STARTS]:
             cand = backtrack(layers, j, k) if k != goal else (states, ids)
             refined = _refine(model, cand[0], mi, opt)

@@ -170,8 +170,8 @@ def test_closest_labels_in_tolerance_units():
     assert closest_labels(lay, 7758.0, 0.0, opt, 3) == [2, 0, 1]
 
 
-def test_binding_search_bisects_the_ladder():
-    """Reachable from q*alpha x2 on: the search names x2, with one solve a ladder step it needs."""
+def test_binding_search_names_the_smallest_step():
+    """Reachable from q*alpha x2 on: the search names x2 (largest step first, then from the smallest up)."""
     from solver.network.modes.dynamic import DynamicModel
     from solver.network.verdict import binding_limits
     base = default_problem()

@@ -74,7 +74,7 @@ def binding_limits(problem: Problem, solve_fn: Callable, mode, too_fast: bool = 
     """Each limit's relaxation on `problem` (already the coarse grid): the smallest change that reaches the target.
 
     The largest change is tried first; a limit whose largest relaxation does not reach the target is not
-    binding on its own (one solve). Otherwise a bisection of the ladder finds the smallest change that does. too_fast:
+    binding on its own (one solve). Otherwise the factors are tried from the smallest change up. too_fast:
     the propellant is offloaded instead of added. lenient: a relaxation that brings labels next to the target
     counts (when the unrelaxed coarse grid has none there: the coarse grid rarely fills the tolerance band).
     """
@@ -88,19 +88,13 @@ def binding_limits(problem: Problem, solve_fn: Callable, mode, too_fast: bool = 
         top = solve_fn(mode.evidence(relaxed(problem, name, factors[-1])))
         row = dict(limit=name, label=label, binding=False, tried=list(factors))
         if reachable(top, lenient):
-            # Bisection for the smallest change that reaches the target. A larger relaxation of a limit leaves
-            # every flight of a smaller one open, so reachability only grows along its ladder; for the
-            # propellant that is an assumption.
-            lo, hi, best = 0, len(factors) - 1, top
-            while lo < hi:
-                mid = (lo + hi) // 2
-                sol = solve_fn(mode.evidence(relaxed(problem, name, factors[mid])))
+            # From the smallest change up, not a bisection: reachability on a grid need not grow monotonically
+            # along a ladder (a bisection named alpha_max x2 where x1.25 already reached the target).
+            for f in factors:
+                sol = top if f == factors[-1] else solve_fn(mode.evidence(relaxed(problem, name, f)))
                 if reachable(sol, lenient):
-                    hi, best = mid, sol
-                else:
-                    lo = mid + 1
-            f = factors[hi]
-            row.update(binding=True, factor=f, status=best.status, value=_value(relaxed(problem, name, f), name))
+                    row.update(binding=True, factor=f, status=sol.status, value=_value(relaxed(problem, name, f), name))
+                    break
         out.append(row)
     return out
 

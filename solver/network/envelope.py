@@ -46,23 +46,26 @@ def envelope(state: np.ndarray, reached: np.ndarray, R0: float, v_f: float, gamm
             out["V_max"].append(float(V[sel].max()))
             out["count"].append(int(sel.sum()))
     out["gamma_gap_deg"] = math.degrees(max(0.0, float(np.min(np.abs(g - gamma_f))) - tg))
-    # Inside: labels within the flight-path tolerance reach speeds on both sides of the speed band. Near: the
-    # same with the neighbouring envelope bins counted too (a finer grid may then fill the band).
-    for key, sel in (("near_target", np.abs(g - gamma_f) <= max(tg, 1.5 * width)), ("inside", np.abs(g - gamma_f) <= tg)):
-        if sel.any():
-            vmin, vmax = float(V[sel].min()), float(V[sel].max())
-            gap_hi = v_f * (1 - tv) - vmax    # every label too slow
-            gap_lo = vmin - v_f * (1 + tv)    # every label too fast
-            out["V_min_at_target"], out["V_max_at_target"] = vmin, vmax
-            out["speed_gap_m_s"] = float(gap_hi if gap_hi > 0 else (-gap_lo if gap_lo > 0 else 0.0))
-            out[key] = bool(gap_hi <= 0 and gap_lo <= 0)
-        else:
-            out[key] = False
-            if key == "inside":   # no label within the flight-path tolerance: the gap is in gamma
-                out["speed_gap_m_s"] = math.nan
-                out.pop("V_min_at_target", None)
-                out.pop("V_max_at_target", None)
+    # Inside: labels within the flight-path tolerance of gamma_f reach speeds on both sides of the speed band.
+    # Near: the same with the neighbouring envelope bins counted too (a finer grid may then fill the band).
+    # The speeds and the gap quoted are those within the tolerance (none there: the gap is in gamma).
+    near_sel, in_sel = np.abs(g - gamma_f) <= max(tg, 1.5 * width), np.abs(g - gamma_f) <= tg
+    out["near_target"] = _brackets(V[near_sel], v_f, tv)[0]
+    out["inside"], gap = _brackets(V[in_sel], v_f, tv)
+    if in_sel.any():
+        out["V_min_at_target"], out["V_max_at_target"] = float(V[in_sel].min()), float(V[in_sel].max())
+        out["speed_gap_m_s"] = gap
     return out
+
+
+def _brackets(V: np.ndarray, v_f: float, tv: float) -> tuple[bool, float]:
+    """(the speeds reach both sides of the band v_f (1 -+ tv) or into it, the gap: + all too slow, - all too
+    fast, 0 inside; nan without speeds)."""
+    if V.size == 0:
+        return False, math.nan
+    gap_hi = v_f * (1 - tv) - float(V.max())    # every label too slow
+    gap_lo = float(V.min()) - v_f * (1 + tv)    # every label too fast
+    return bool(gap_hi <= 0 and gap_lo <= 0), float(gap_hi if gap_hi > 0 else (-gap_lo if gap_lo > 0 else 0.0))
 
 
 def describe(env: dict) -> str:

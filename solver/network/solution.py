@@ -18,21 +18,30 @@ from ..model.trajectory import TRAJECTORY_COLUMNS, UNITS
 STATUSES = ("optimal", "unreachable", "tolerance_not_met", "infeasible", "cancelled")
 
 
-def atomic_write(path: str | Path, data: bytes | str) -> Path:
-    """Write a file via a temp file in the same folder, then rename it into place."""
+def write_atomically(path: str | Path, write, fsync: bool = False) -> Path:
+    """write(temp path) in the same folder (optionally fsynced), then rename it onto path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
     try:
+        write(tmp)
+        if fsync:
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def atomic_write(path: str | Path, data: bytes | str) -> Path:
+    """Write a file via a temp file in the same folder, then rename it into place."""
+    payload = data.encode() if isinstance(data, str) else data
+    return write_atomically(path, lambda tmp: Path(tmp).write_bytes(payload))
 
 
 def jsonable(x, drop: tuple = ()):

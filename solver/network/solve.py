@@ -16,8 +16,8 @@ from .layout import COUNTER_NAMES
 from .modes import ArcModel, mode_of
 from .solution import Solution
 from .verdict import settle
-from .sweep import (backtrack, best_in_highest_layer, run_sweep, select_goal, stack_field, terminal_errors,
-                    within_tolerance)
+from .sweep import (backtrack, best_in_highest_layer, closest_labels, run_sweep, select_goal, stack_field,
+                    terminal_errors, within_tolerance)
 
 
 REFINE_STARTS = 8   # top labels, closest to the target first, whose paths the terminal refinement may start from
@@ -42,17 +42,6 @@ def resimulate_solution(sol: Solution) -> Solution:
 
 def _ordinal(n: int) -> str:
     return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
-
-
-def closest_labels(layer, v_f: float, gamma_f: float, opt, k: int, reach: float = math.inf) -> list[int]:
-    """The k reached labels of a layer closest to the target in tolerance units, closest first, among those
-    within `reach` gamma tolerances of gamma_f."""
-    ev, eg = terminal_errors(layer.state, v_f, gamma_f)
-    sv = opt.speed_tolerance or math.inf
-    sg = opt.gamma_tolerance or math.inf
-    dist = np.where(layer.reached & (np.abs(eg) <= reach * sg), np.hypot(ev / sv, eg / sg), np.inf)
-    order = np.argsort(dist, kind="stable")[:k]
-    return [int(i) for i in order if np.isfinite(dist[i])]
 
 
 def _refine(model, states, mi, opt):

@@ -102,10 +102,23 @@ def select_goal(model, layer: Layer, v_f: float, gamma_f: float, tol_v: float | 
         key = np.where(ok, model.goal_key(layer, ok), np.inf)
         return int(np.argmin(key)), True
     # No label within the tolerances: report the closest one, measured in tolerance units.
-    sv = tol_v if tol_v is not None else math.inf
-    sg = tol_g if tol_g is not None else math.inf
-    dist = np.maximum(np.abs(ev) / sv, np.abs(eg) / sg)
+    uv, ug = _in_tolerances(ev, eg, tol_v, tol_g)
+    dist = np.maximum(np.abs(uv), np.abs(ug))
     return int(np.argmin(np.where(reached, dist, np.inf))), False
+
+
+def _in_tolerances(ev, eg, tol_v, tol_g):
+    """Terminal errors in tolerance units (0 where a tolerance is off)."""
+    return ev / (tol_v if tol_v else math.inf), eg / (tol_g if tol_g else math.inf)
+
+
+def closest_labels(layer: Layer, v_f: float, gamma_f: float, opt, k: int, reach: float = math.inf) -> list[int]:
+    """The k reached labels of a layer closest to the target in tolerance units (the hypot of both errors),
+    closest first, among those within `reach` gamma tolerances of gamma_f."""
+    uv, ug = _in_tolerances(*terminal_errors(layer.state, v_f, gamma_f), opt.speed_tolerance, opt.gamma_tolerance)
+    dist = np.where(layer.reached & (np.abs(ug) <= reach), np.hypot(uv, ug), np.inf)
+    order = np.argsort(dist, kind="stable")[:k]
+    return [int(i) for i in order if np.isfinite(dist[i])]
 
 
 def best_in_highest_layer(model, layers: list) -> tuple[int, int]:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
 from ..model import schema
-from ..network.solution import atomic_write, jsonable
+from ..network.solution import atomic_write, jsonable, write_atomically
 from .spec import StudyError, StudySpec
 
 PARQUET, CSV, JOURNAL, META = "results.parquet", "results.csv", "results.journal.jsonl", "study.json"
@@ -90,22 +89,6 @@ def to_table(rows: list[dict], input_keys: list[str]) -> pa.Table:
 def deterministic(table: pa.Table) -> pa.Table:
     """The table without the columns that say how and when a row ran: equal for any worker count."""
     return table.drop_columns([c for c in RUN_COLUMNS if c in table.column_names])
-
-
-def _replace_with(path: Path, write) -> None:
-    """write(temp path) then fsync and rename it onto path."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 class ResultStore:
@@ -180,8 +163,8 @@ class ResultStore:
         """Rewrite results.parquet and results.csv atomically; `final` also drops the journal."""
         t0 = time.monotonic()
         table = self.table()
-        _replace_with(self.out / PARQUET, lambda p: pq.write_table(table, p))
-        _replace_with(self.out / CSV, lambda p: pacsv.write_csv(table, p))
+        write_atomically(self.out / PARQUET, lambda p: pq.write_table(table, p), fsync=True)
+        write_atomically(self.out / CSV, lambda p: pacsv.write_csv(table, p), fsync=True)
         if final and (self.out / JOURNAL).exists():
             os.unlink(self.out / JOURNAL)
         self._last_write = time.monotonic()

@@ -224,8 +224,7 @@ def test_an_inclination_the_site_cannot_reach_directly_is_refused(tmp_path):
     assert str(e.value) == msg
 
 
-@pytest.mark.parametrize("mode, text", [("dynamic", "the dynamic mode flies 'planar' arcs only so far"),
-                                        ("paper", "the paper mode flies 'planar' arcs only so far")])
+@pytest.mark.parametrize("mode, text", [("paper", "the paper mode flies 'planar' arcs only so far")])
 def test_solve_refuses_a_rotating_problem_until_the_network_flies_it(mode, text):
     p = rotating_problem(50.0).replace(options={"mode": mode})
     with pytest.raises(ProblemError) as e:

@@ -57,6 +57,16 @@ def gravity(x, y, z, P):
 def derivs(t, y, u, mode, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, dy, diag):
     """dy/dt of the 3-DOF model into dy (7) under control u (CTL_* mode) on `stage`; diag (N_DIAG) gets alpha,
     alpha_total, sideslip, theta, gamma_p (rad), q (Pa), Mach, thrust, drag, lift (N), |v_rel| (m/s), mdot."""
+    r = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+    rho, p, a_snd, _ = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)
+    derivs_air(t, y, u, mode, stage, P, rho * P[P_RHO_SCALE], p, a_snd, aa, am, acl, acd, dy, diag)
+
+
+@njit(**NUMBA_OPTS)
+def derivs_air(t, y, u, mode, stage, P, rho, p, a_snd, aa, am, acl, acd, dy, diag):
+    """`derivs` with the air at the state given: density rho (kg/m^3, data.density_scale applied), pressure p
+    (Pa) and speed of sound a_snd (m/s), so a caller may read them from another atmosphere table (the
+    network's fast one, solver.model.physics.atmosphere_fast)."""
     rx, ry, rz, vx, vy, vz, m = y[0], y[1], y[2], y[3], y[4], y[5], y[6]
     r = math.sqrt(rx * rx + ry * ry + rz * rz)
     ux, uy, uz = rx / r, ry / r, rz / r
@@ -75,8 +85,7 @@ def derivs(t, y, u, mode, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, 
     v_cr = wx * cx + wy * cy + wz * cz
     gamma_p = math.atan2(v_up, v_al) if math.hypot(v_up, v_al) > VREL_MIN_M_S else 0.5 * math.pi
     sideslip = math.asin(min(1.0, max(-1.0, v_cr / vrel))) if vrel > VREL_MIN_M_S else 0.0
-    rho, p, a_snd, _ = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)
-    q = 0.5 * rho * P[P_RHO_SCALE] * vrel * vrel
+    q = 0.5 * rho * vrel * vrel   # 0.5 rho scale v^2 as before the split, to the bit (0.5 scales exactly)
     if mode == CTL_THETA:
         theta = u
     else:

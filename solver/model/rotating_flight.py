@@ -18,7 +18,7 @@ from .problem import Problem
 from .rotating_eom import (CTL_ALPHA, CTL_ALPHA_SAT, CTL_THETA, D_ALPHA, D_ALPHA_TOTAL, D_DRAG, D_GAMMA_P, D_LIFT,
                            D_MACH, D_Q, D_SIDESLIP, D_THETA, D_THRUST, D_VREL, diagnostics, rhs)
 from .schema import ProblemError
-from .simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, integrate_segments
+from .simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, divergence, integrate_segments
 from .trajectory import pitch_rate, stage2_propellant_left
 
 RTOL = 1e-10
@@ -268,3 +268,50 @@ def rotating_figures(problem: Problem, fl: dict, P) -> dict:
                 max_q_alpha_total=float(np.max(np.abs(fl["q"] * fl["alpha_total"]))),
                 max_sideslip_deg=deg(float(np.max(np.abs(fl["sideslip"])))),
                 max_pitch_rate_deg_s=deg(float(np.max(np.abs(fl["theta_dot"])))))
+
+
+# ------------------------------------------------------------------ re-simulation of a network trajectory
+def resimulate_rotating(problem: Problem, traj: dict, P: np.ndarray | None = None, tab: Tables | None = None) -> dict:
+    """Re-fly a rotating network trajectory with solve_ivp under its attitude history (theta linear between the
+    points, AttitudeControl) from its first state, and report the divergence at its points as
+    simulate.resimulate does (V and gamma inertial), plus the re-flight's final inclination.
+
+    traj: t, h, V, gamma, m, theta and, for the start, the ECI state x, y, z, vx, vy, vz (else the pad's
+    initial_state). P: the packed parameters the network flew (its launch plane, after an azimuth trim)."""
+    _require_rotating(problem, "resimulate_rotating")
+    if P is None:
+        P, tab = pack(problem)
+    elif tab is None:
+        _, tab = pack(problem)
+    t = np.asarray(traj["t"], float)
+    out = dict(status="not run", final_dh_m=math.nan, final_dV_m_s=math.nan, final_dgamma_deg=math.nan,
+               final_dm_kg=math.nan, final_dV_rel=math.nan, max_dh_m=math.nan, max_dV_m_s=math.nan,
+               max_dgamma_deg=math.nan, t_end_s=math.nan, final_inclination_deg=math.nan,
+               inclination_error_deg=math.nan)
+    if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        out["status"] = "no trajectory to re-simulate"
+        return out
+    if all(k in traj for k in ("x", "y", "z", "vx", "vy", "vz")):
+        y0 = np.array([traj[k][0] for k in ("x", "y", "z", "vx", "vy", "vz")] + [traj["m"][0]], float)
+    else:
+        y0 = initial_state(problem)
+    fl = fly_rotating(problem, AttitudeControl(t, traj["theta"]), (float(t[0]), float(t[-1])), y0,
+                      t_eval=t[t > t[0]], P=P, tab=tab)
+    idx = np.searchsorted(fl["t"], t)
+    ok = idx < fl["t"].size
+    ok[ok] &= fl["t"][idx[ok]] == t[ok]
+    if int(ok.sum()) < 2:
+        out["status"] = f"re-simulation ended early ({fl['status']}) before the second waypoint"
+        return out
+    R0 = P[P_R0]
+    net = np.column_stack([traj["V"], traj["gamma"], traj["m"], np.asarray(traj["h"]) + R0])[ok]
+    k = idx[ok]
+    sim = np.column_stack([fl["V_inertial"][k], fl["gamma_inertial"][k], fl["m"][k], fl["h"][k] + R0])
+    fig = fl["figures"]
+    out.update(divergence(sim - net, net[-1, 0]), status=fl["status"], t_end_s=float(fl["t"][-1]),
+               points_compared=int(ok.sum()), reached_end=bool(ok[-1]),
+               final_inclination_deg=fig["final_inclination_deg"], inclination_error_deg=fig["inclination_error_deg"],
+               final_V_inertial_m_s=fig["final_V_inertial_m_s"], max_sideslip_deg=fig["max_sideslip_deg"])
+    out["flight"] = dict(t=fl["t"], h=fl["h"], V=fl["V_inertial"], gamma=fl["gamma_inertial"], m=fl["m"],
+                         beta=fl["beta"], alpha=fl["alpha"], lat=fl["lat"], lon=fl["lon"])
+    return out

@@ -15,6 +15,16 @@ TRAJECTORY_COLUMNS = ("t", "h", "beta", "downrange", "V", "gamma", "m", "alpha",
 UNITS = dict(t="s", h="m", beta="rad", downrange="m", V="m/s", gamma="rad", m="kg", alpha="rad", alpha_cmd="rad",
              alpha_trim="rad", theta="rad", theta_dot="rad/s", q="Pa", q_alpha="Pa rad", mach="-", thrust="N", drag="N", lift="N", stage="-")
 
+#: Further columns of a rotating-Earth trajectory (model.dynamics = "rotating"; there V and gamma are inertial):
+#: the ground track (geocentric), the ground-relative speed and flight-path angle, the inertial and relative
+#: headings (azimuth from north), the sideslip out of the launch plane, the total angle of attack and its q
+#: product (what the limits bind), and the ECI state. Planar trajectories do not have them.
+ROTATING_EXTRA_COLUMNS = ("lat", "lon", "V_rel", "gamma_rel", "heading", "heading_rel", "sideslip", "alpha_total",
+                          "q_alpha_total", "x", "y", "z", "vx", "vy", "vz")
+ROTATING_EXTRA_UNITS = dict(lat="rad", lon="rad", V_rel="m/s", gamma_rel="rad", heading="rad", heading_rel="rad",
+                            sideslip="rad", alpha_total="rad", q_alpha_total="Pa rad", x="m", y="m", z="m",
+                            vx="m/s", vy="m/s", vz="m/s")
+
 
 def build_trajectory(problem: Problem, wp: dict) -> dict:
     """All reported columns from the waypoints (t, V, gamma, m, r, beta, alpha[, alpha_trim, alpha_cmd, q_alpha])."""

@@ -14,6 +14,10 @@ S_DRAG = 10      # N, drag used on the arc
 S_CTRL = 11      # index of the control (dynamic) or source node (paper) on the arc
 S_THETA = 12     # rad, dynamic: the pitch attitude gamma + alpha at the label (continuous from arc to arc)
 NS = 13
+# The rotating-Earth dynamic mode (modes/rotating.py) keeps its 3-DOF state in these shared columns, which
+# the planar dynamic mode leaves at 0: no column is added (the paper mode's labels are m x n x NS).
+S_XTRACK = S_LIFT    # rad, rotating: the position's angle out of the launch plane (towards its normal)
+S_HEADING = S_DRAG   # rad, rotating: the inertial velocity's horizontal angle off the plane's along-track direction
 
 STATE_NAMES = ("t", "V", "gamma", "m", "r", "beta", "alpha", "alpha_trim", "q_alpha_arc", "lift_arc", "drag_arc",
                "control", "theta")

@@ -26,9 +26,10 @@ REFINE_REACH = 10.0  # gamma tolerances: other top labels farther off in gamma a
 
 
 def make_model(problem: Problem) -> ArcModel:
-    """The arc model of the problem's mode (an unknown mode, or a rotating-Earth problem, is a ProblemError)."""
+    """The arc model of the problem's mode and model.dynamics (an unknown mode, or dynamics the mode's arcs
+    cannot fly, e.g. a rotating-Earth problem in the paper mode, is a ProblemError)."""
     cls = mode_of(problem)
-    if problem.model.dynamics not in cls.dynamics:   # issue 12: the 3-DOF network comes later
+    if problem.model.dynamics not in cls.dynamics:   # the paper mode stays planar
         raise ProblemError("model.dynamics", " or ".join(map(repr, cls.dynamics)), problem.model.dynamics,
                            f"model.dynamics: the {cls.name} mode flies {' or '.join(map(repr, cls.dynamics))} "
                            f"arcs only so far, got {problem.model.dynamics!r}")
@@ -37,7 +38,14 @@ def make_model(problem: Problem) -> ArcModel:
 
 def resimulate_solution(sol: Solution) -> Solution:
     """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
-    return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, mode_of(sol.problem).flown))
+    cls = mode_of(sol.problem)
+    if hasattr(cls, "resimulate"):   # a 3-DOF trajectory: re-flown on the launch plane the solve flew
+        model = cls(sol.problem)
+        az = sol.summary.get("launch_azimuth_deg")
+        if az is not None and math.isfinite(az):
+            model.set_azimuth(math.radians(az))
+        return dataclasses.replace(sol, resim=model.resimulate(sol.trajectory))
+    return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, cls.flown))
 
 
 def _ordinal(n: int) -> str:
@@ -110,12 +118,22 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
             which = "its" if idx == goal else f"the {_ordinal(near.index(idx) + 1)} closest top label's"
             msg = (f"the network's closest top label missed the terminal tolerances; refining the commanded alpha "
                    f"of {which} last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
+    if status == "optimal" and hasattr(model, "trim"):   # rotating Earth: the launch azimuth trimmed to the inclination
+        states, trim = model.trim(states)
+        if trim.get("azimuth_trim_deg"):
+            msg += (f"; launch azimuth trimmed by {trim['azimuth_trim_deg']:+.3f} deg (inclination error "
+                    f"{trim['initial_error_deg']:+.3f} -> {trim['final_error_deg']:+.4f} deg)")
     wp = model.waypoints(states)
-    traj = build_trajectory(problem, wp)
+    traj = model.trajectory(wp) if hasattr(model, "trajectory") else build_trajectory(problem, wp)
     summary = terminal_figures(problem, traj, model.P)
+    if hasattr(model, "figures"):
+        summary.update(model.figures(traj))
     if status == "tolerance_not_met":
         msg += f" (V off by {100 * summary['dV_rel']:.2f} %, gamma off by {summary['dgamma_deg']:.2f} deg)"
-    resim = resimulate(problem, traj, model.flown) if opt.resimulate else {"status": "off"}
+    if not opt.resimulate:
+        resim = {"status": "off"}
+    else:
+        resim = model.resimulate(traj) if hasattr(model, "resimulate") else resimulate(problem, traj, model.flown)
     top = layers[j]
     env = envelope(top.state, top.reached, mi.R0, mi.v_f, mi.gamma_f, opt.speed_tolerance, opt.gamma_tolerance)
     env.update(layer=j, top_layer=j == n - 1)

@@ -6,8 +6,12 @@ from ...model.schema import ProblemError, Spec
 from .base import ArcModel
 from .dynamic import DynamicModel
 from .paper import PaperModel
+from .rotating import RotatingModel
 
 MODES: dict[str, type[ArcModel]] = {m.name: m for m in (DynamicModel, PaperModel)}
+#: A mode's arc model for other model.dynamics than the registered class flies ("planar"): options.mode stays
+#: the mode's name, mode_of picks the variant. A mode without one refuses such a problem (solve.make_model).
+VARIANTS: dict[tuple[str, str], type[ArcModel]] = {("dynamic", "rotating"): RotatingModel}
 
 
 def mode_class(name: str) -> type[ArcModel]:
@@ -19,8 +23,9 @@ def mode_class(name: str) -> type[ArcModel]:
 
 
 def mode_of(problem: Problem) -> type[ArcModel]:
-    """The arc model a problem selects."""
-    return mode_class(problem.options.mode)
+    """The arc model a problem selects: its mode's, for its model.dynamics."""
+    cls = mode_class(problem.options.mode)
+    return VARIANTS.get((cls.name, problem.model.dynamics), cls)
 
 
 def choices(spec: Spec) -> tuple:
@@ -28,4 +33,4 @@ def choices(spec: Spec) -> tuple:
     return tuple(MODES) if spec.registry == "modes" else spec.choices
 
 
-__all__ = ["ArcModel", "MODES", "choices", "mode_class", "mode_of"]
+__all__ = ["ArcModel", "MODES", "VARIANTS", "choices", "mode_class", "mode_of"]

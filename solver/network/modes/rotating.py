@@ -1,0 +1,335 @@
+"""The `dynamic` mode over the rotating Earth (model.dynamics = "rotating"): the same layered network, whose arcs
+integrate the 3-DOF model (solver.model.rotating_eom) in the Earth-fixed launch plane (docs/MODES.md, "The
+dynamic mode over the rotating Earth").
+
+What changes against the planar `DynamicModel` (everything else is inherited: bins, label cost, goal, verdict
+scaling):
+- the arcs (kernels_rotating.py): RK4 on (r, v, m) in ECI under the rate-limited pitch attitude, the limits on
+  the total angle of attack; a label keeps the 3-DOF state in the shared columns (S_V, S_GAMMA inertial);
+- the launch: at rest on the pad (or initial.speed relative to the ground), the binned and targeted speed and
+  flight-path angle are inertial; the goal is the circular orbit's V_f at gamma_f = 0;
+- an azimuth trim after the solve: the corrected launch azimuth leaves ~0.1 deg of inclination error in powered
+  flight; the goal path's commands are re-flown on a launch plane turned until the orbit's inclination is the
+  target's (a secant on the azimuth), and refined again if that moved V or gamma out of the tolerances;
+- the trajectory (inertial V and gamma, plus lat, lon, V_rel, ...) and its re-simulation with
+  solver.model.rotating_flight.fly_rotating (solve_ivp) under the same attitude history.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...model import rotating
+from ...model.constants import MAX_ARC_STEPS
+from ...model.params import P_LPN_X, P_LPN_Z, P_MU, P_T2
+from ...model.problem import Problem
+from ...model.rotating_eom import N_STATE
+from ...model.rotating_flight import (AttitudeControl, initial_state, resimulate_rotating, rotating_columns,
+                                      rotating_figures)
+from ...model.trajectory import ROTATING_EXTRA_COLUMNS  # noqa: F401  (documents the extra columns it reports)
+from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV,
+                      C_PRUNED_QALPHA, C_PRUNED_STALL, NS, S_ALPHA, S_ALPHA_TRIM, S_CTRL, S_GAMMA, S_QALPHA, S_T,
+                      S_THETA, S_V)
+from ..sweep import Layer, terminal_errors, within_tolerance
+from .dynamic import (COARSEN_STEP, REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS, REFINE_REGULARISATION,
+                      DynamicModel, gamma_bins)
+from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
+                              CTRL_CONTINUOUS)
+from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_GEO, N_RREC, RR_T,
+                               RR_THETA, RR_Y, decode, encode, fly_arc_rot, relative_motion, rotating_arcs)
+
+#: "inertial": labels are binned by their inertial (gamma, V), the quantities of the goal; "relative": by the
+#: ground-relative ones (measured: docs/MODES.md).
+BIN_FRAME = "inertial"
+INCLINATION_TRIM_TOL_RAD = math.radians(0.005)   # the trim stops once the inclination is this close
+TRIM_PROBE_RAD = math.radians(0.05)              # the secant's first azimuth step
+TRIM_MAX_RAD = math.radians(2.0)                 # the trim never turns the plane further than this
+TRIM_ITERATIONS = 4                              # path flights of the secant, at most (after the probe)
+TRIM_ACCEPT = 0.5                                # a trim is kept only if it at least halves the error
+
+
+def site_axes(mission, azimuth: float) -> np.ndarray:
+    """geo (N_GEO): the site's up, along-plane and plane-normal unit vectors (ECEF) of the launch plane at
+    azimuth (rad), as kernels_rotating.decode / encode read them."""
+    up0 = rotating.radial(mission.latitude, mission.longitude)
+    n = rotating.launch_plane_normal(mission.latitude, mission.longitude, azimuth)
+    d0 = np.cross(n, up0)
+    d0 /= np.linalg.norm(d0)
+    return np.ascontiguousarray(np.concatenate([up0, d0, n]))
+
+
+class RotatingModel(DynamicModel):
+    """Arc model for mode `dynamic` when model.dynamics is "rotating" (solver.network.modes.mode_of picks it)."""
+
+    name = "dynamic"
+    title = "dynamic over the rotating Earth: every arc integrates the 3-DOF model (flyable, ours)"
+    dynamics = ("rotating",)
+
+    @classmethod
+    def describe(cls, problem: Problem) -> str:
+        i = math.degrees(rotating.target_inclination(problem.mission))
+        return super().describe(problem).replace("dynamic mode", f"dynamic mode over the rotating Earth (i = {i:.1f} deg)")
+
+    def __init__(self, problem: Problem):
+        super().__init__(problem)
+        self.P = self.P.copy()   # the launch plane's normal changes with the azimuth trim
+        self.azimuth0 = rotating.launch_azimuths(problem.mission)[0]
+        self.set_azimuth(self.azimuth0)
+        self.trim_info: dict = {}
+
+    def set_azimuth(self, azimuth: float) -> None:
+        """Fly the launch plane at azimuth (rad, relative to the ground, from north)."""
+        self.azimuth = float(azimuth)
+        self.geo = site_axes(self.problem.mission, self.azimuth)
+        self.P[P_LPN_X:P_LPN_Z + 1] = self.geo[6:9]
+
+    # -------------------------------------------------------------- labels
+    def encode_state(self, t: float, y: np.ndarray) -> np.ndarray:
+        row = np.zeros(NS)
+        encode(t, np.ascontiguousarray(y, dtype=float), self.P, self.geo, row)
+        return row
+
+    def decode_state(self, row: np.ndarray) -> np.ndarray:
+        y = np.empty(N_STATE)
+        decode(np.ascontiguousarray(row, dtype=float), self.P, self.geo, y)
+        return y
+
+    def first_layer(self) -> Layer:
+        mi = self.problem.mission
+        lay = Layer.empty(1)
+        lay.p[0] = 0.0
+        lay.state[0] = self.encode_state(mi.t0, initial_state(self.problem))
+        lay.state[0, S_THETA] = mi.gamma0   # the attitude at lift-off: initial.flight_path_angle (vertical)
+        lay.state[0, S_CTRL] = -1
+        return lay
+
+    def step(self, j: int, prev: Layer, counters: np.ndarray) -> Layer:
+        nprev = prev.p.shape[0]
+        nc = self.controls.shape[0]
+        na = nprev * nc
+        cand = np.zeros((na, prev.state.shape[1]))
+        status = np.empty(na, np.int64)
+        rotating_arcs(prev.state, nprev, self.controls, self.order, self.on_program, self.radii[j], cand, status,
+                      self.P, self.geo, *self.arc_tables)
+        landed = status == ARC_LANDED
+        ok = landed.copy()
+        ok[landed] = self.can_reach_orbit_speed(cand[landed])
+        key = self.arc_key(prev.p, cand, ok, nc)
+        best = self.bin_winners(cand, ok, key)
+        dup = int(np.sum(status == ARC_DUPLICATE))
+        counters[C_EVALUATED] += na - dup
+        counters[C_DUPLICATE] += dup
+        counters[C_FEASIBLE] += int(landed.sum())
+        # Flying backwards in the launch plane (ARC_BACKWARD) counts with the arcs that cannot climb on.
+        counters[C_PRUNED_CLIMB] += int(np.sum((status == ARC_DESCENDS) | (status == ARC_TOO_LONG)
+                                               | (status == ARC_BACKWARD)))
+        counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
+        counters[C_PRUNED_QALPHA] += int(np.sum(status == ARC_LIMIT))
+        counters[C_PRUNED_DV] += int(landed.sum() - ok.sum())
+        counters[C_PRUNED_BIN] += int(ok.sum()) - best.size
+        return Layer(p=key[best].copy(), parent=(best // nc).astype(np.int64), state=cand[best])
+
+    def _winners(self, cand: np.ndarray, arcs: np.ndarray, key: np.ndarray, widen: float) -> np.ndarray:
+        if BIN_FRAME == "inertial":
+            return super()._winners(cand, arcs, key, widen)
+        # Ground-relative bins: the same rule on (gamma_rel, V_rel) of each label.
+        rel = np.empty((arcs.size, 2))
+        relative_motion(np.ascontiguousarray(cand[arcs]), self.P, self.geo, rel)
+        d = self.problem.dynamic
+        n_g = max(1, int(self.n_gamma / widen))
+        width = self.speed_bin * widen
+        n_v = int(math.ceil(self.speed_range / width))
+        bins = gamma_bins(rel[:, 1], n_g) * n_v + np.minimum((rel[:, 0] / width).astype(np.int64), n_v - 1)
+        order = np.lexsort((arcs, key[arcs], bins))
+        b = bins[order]
+        first = np.ones(b.size, bool)
+        first[1:] = b[1:] != b[:-1]
+        won = arcs[order[first]]
+        if n_g == 1 and n_v == 1 and won.size > d.max_labels:
+            won = np.sort(won[np.argsort(key[won], kind="stable")[:d.max_labels]])
+        return won
+
+    # -------------------------------------------------------------- flying a path
+    def fly_row(self, s: np.ndarray, ac: float, r_next: float, rec=None):
+        """Fly one arc from label row s under command ac to radius r_next: (status, new label row, steps)."""
+        y = np.empty(N_STATE)
+        rec = np.zeros((0, N_RREC)) if rec is None else rec
+        res = fly_arc_rot(s[S_T], self.decode_state(s), s[S_THETA], ac, r_next, self.P, *self.arc_tables, y, rec)
+        row = self.encode_state(res[FR_T], y)
+        row[S_THETA], row[S_ALPHA], row[S_ALPHA_TRIM], row[S_QALPHA] = res[FR_THETA], ac, res[FR_ALPHA0], res[FR_QA_MAX]
+        return int(res[FR_STATUS]), row, int(res[FR_STEPS])
+
+    def fly_commands(self, start: np.ndarray, commands: np.ndarray, j0: int, ctrl=None):
+        """Label rows after flying commands[i] from start (a row at layer j0) to layers j0+1, ...; None when one
+        does not land. ctrl: the S_CTRL column of the rows (default: CTRL_CONTINUOUS)."""
+        rows, s = [], start
+        for i, a in enumerate(commands):
+            st, s, _ = self.fly_row(s, float(a), self.radii[j0 + 1 + i])
+            if st != ARC_LANDED:
+                return None
+            s[S_CTRL] = CTRL_CONTINUOUS if ctrl is None else ctrl[i]
+            rows.append(s)
+        return np.array(rows) if rows else np.zeros((0, NS))
+
+    def refine(self, states: np.ndarray):
+        """The planar mode's terminal refinement (DynamicModel.refine) with the 3-DOF arcs."""
+        d, mi = self.problem.dynamic, self.problem.mission
+        n = states.shape[0]
+        burning = np.flatnonzero(states[:-1, S_T] < self.P[P_T2])
+        last = int(burning[-1]) + 1 if burning.size else n - 1
+        N = min(d.refine_arcs, last)
+        if N <= 0:
+            return None
+        j0 = last - N
+        coast = states[last + 1:, S_ALPHA].copy()
+        tol_v, tol_g = self.problem.tolerances
+        span = self.problem.constraints.alpha_max
+        x0 = np.clip(states[j0 + 1:last + 1, S_ALPHA].copy(), -span, span)
+
+        def fly(x):
+            return self.fly_commands(states[j0], np.concatenate([x, coast]), j0)
+
+        def resid(x):
+            rows = fly(x)
+            reg = REFINE_REGULARISATION * (x - x0) / span
+            if rows is None:
+                return np.concatenate([[1e3, 1e3], reg])
+            e = rows[-1]
+            return np.concatenate([[(e[S_V] - mi.v_f) / mi.v_f / tol_v, (e[S_GAMMA] - mi.gamma_f) / tol_g], reg])
+
+        def good_enough(intermediate_result):
+            if np.max(np.abs(intermediate_result.fun[:2])) <= REFINE_GOOD_ENOUGH:
+                raise StopIteration
+
+        from scipy.optimize import least_squares
+        fit = least_squares(resid, x0, bounds=(-span, span), diff_step=1e-3, xtol=1e-6, ftol=1e-6,
+                            max_nfev=REFINE_MAX_EVALUATIONS, callback=good_enough)
+        rows = fly(fit.x)
+        if rows is None:
+            return None
+        out = states.copy()
+        out[j0 + 1:] = rows
+        return out, dict(arcs=int(N), max_change_deg=float(np.degrees(np.max(np.abs(fit.x - x0)))),
+                         path_flights=int(fit.nfev))
+
+    # -------------------------------------------------------------- the inclination: azimuth trim
+    def inclination_error(self, row: np.ndarray) -> float:
+        """rad, the osculating inclination at label row minus the target's."""
+        y = self.decode_state(row)
+        el = rotating.orbit_elements(y[:3], y[3:6], self.P[P_MU])
+        return el["inclination"] - rotating.target_inclination(self.problem.mission)
+
+    def _reflown(self, states: np.ndarray, azimuth: float):
+        """The path's commands re-flown on the launch plane at azimuth (the pad state kept): rows or None."""
+        y0 = self.decode_state(states[0])
+        self.set_azimuth(azimuth)
+        start = self.encode_state(states[0, S_T], y0)
+        start[S_THETA:] = states[0, S_THETA:]
+        start[S_CTRL] = states[0, S_CTRL]
+        rows = self.fly_commands(start, states[1:, S_ALPHA], 0, ctrl=states[1:, S_CTRL])
+        return None if rows is None else np.vstack([start, rows])
+
+    def trim(self, states: np.ndarray):
+        """The goal path re-flown on a launch plane turned (a secant on the azimuth) until the inclination is
+        within INCLINATION_TRIM_TOL_RAD of the target's; refined again if V or gamma left the tolerances. The
+        untrimmed path is kept when the trim fails. Returns (states, info); self flies the chosen azimuth."""
+        mi, opt = self.problem.mission, self.problem.options
+        az0, e0 = self.azimuth, self.inclination_error(states[-1])
+        info = dict(initial_error_deg=math.degrees(e0), azimuth_trim_deg=0.0, path_flights=0, refined=False)
+        self.trim_info = info
+        if abs(e0) <= INCLINATION_TRIM_TOL_RAD:
+            return states, info
+        # The secant on e(az): a probe step in the direction the great-circle formula gives, then secant steps.
+        best = (abs(e0), az0, states, e0)
+        a_prev, e_prev = az0, e0
+        di = rotating.azimuth_inclination
+        slope = (di(az0 + 1e-4, mi.latitude) - di(az0 - 1e-4, mi.latitude)) / 2e-4
+        # First step: the great circle's own slope di/dAz (a full Newton step), at least the probe.
+        step = -e0 / slope if abs(slope) > 1e-6 else TRIM_PROBE_RAD
+        step = math.copysign(min(max(abs(step), TRIM_PROBE_RAD), TRIM_MAX_RAD), step)
+        a = az0 + step
+        for _ in range(TRIM_ITERATIONS + 1):
+            rows = self._reflown(states, a)
+            info["path_flights"] += 1
+            if rows is None:
+                break
+            e = self.inclination_error(rows[-1])
+            if abs(e) < best[0]:
+                best = (abs(e), a, rows, e)
+            if abs(e) <= INCLINATION_TRIM_TOL_RAD or e == e_prev:
+                break
+            a, a_prev, e_prev = a - e * (a - a_prev) / (e - e_prev), a, e
+            a = min(max(a, az0 - TRIM_MAX_RAD), az0 + TRIM_MAX_RAD)
+        _, az, rows, e = best
+        if az == az0 or abs(e) > TRIM_ACCEPT * abs(e0):   # e.g. due east: the azimuth barely moves the inclination
+            self.set_azimuth(az0)
+            return states, info
+        ev, eg = terminal_errors(rows[-1:], mi.v_f, mi.gamma_f)
+        self.set_azimuth(az)
+        if not within_tolerance(ev, eg, opt.speed_tolerance, opt.gamma_tolerance)[0]:
+            out = self.refine(rows) if self.problem.dynamic.refine_arcs > 0 else None
+            ok = False
+            if out is not None:
+                ev, eg = terminal_errors(out[0][-1:], mi.v_f, mi.gamma_f)
+                ok = bool(within_tolerance(ev, eg, opt.speed_tolerance, opt.gamma_tolerance)[0])
+            if not ok:
+                self.set_azimuth(az0)
+                info["note"] = "the trimmed path missed the V / gamma tolerances: untrimmed path kept"
+                return states, info
+            rows = out[0]
+            e = self.inclination_error(rows[-1])
+            info["refined"] = True
+        info.update(azimuth_trim_deg=math.degrees(az - az0), final_error_deg=math.degrees(e))
+        return rows, info
+
+    # -------------------------------------------------------------- the trajectory
+    def waypoints(self, states: np.ndarray) -> dict:
+        """Replay the path's arcs step by step (the same integrator): t, the ECI state Y (N, 7), theta and the
+        commanded alpha of each step."""
+        ts, Ys, ths, cmd = [np.array([states[0, S_T]])], [self.decode_state(states[0])[None]], [states[:1, S_THETA]], []
+        rec = np.zeros((MAX_ARC_STEPS, N_RREC))
+        for k in range(1, states.shape[0]):
+            ac = states[k, S_ALPHA]
+            st, row, n = self.fly_row(states[k - 1], ac, self.radii[k], rec)
+            if st != ARC_LANDED or n == 0 or not np.allclose(row[:6], states[k, :6], rtol=0, atol=1e-6):
+                raise RuntimeError(f"replay of arc {k} did not land where the sweep did")
+            ts.append(rec[:n, RR_T].copy())
+            Ys.append(rec[:n, RR_Y:RR_Y + N_STATE].copy())
+            ths.append(rec[:n, RR_THETA].copy())
+            cmd.append(np.full(n, ac))
+        ac_all = np.concatenate([np.concatenate(cmd) if cmd else np.zeros(0), [cmd[-1][-1] if cmd else 0.0]])
+        return dict(t=np.concatenate(ts), Y=np.concatenate(Ys), theta=np.concatenate(ths), alpha_cmd=ac_all)
+
+    def trajectory(self, wp: dict) -> dict:
+        """The usual trajectory columns (V and gamma inertial) plus ROTATING_EXTRA_COLUMNS."""
+        t, Y, theta = wp["t"], wp["Y"], wp["theta"]
+        c = rotating_columns(self.problem, t, Y, AttitudeControl(t, theta), self.P, self.tab)
+        c["elements"] = rotating.orbit_elements(c["r"][-1], c["v"][-1], self.P[P_MU])
+        self._columns = c
+        return dict(t=t, h=c["h"], beta=c["beta"], downrange=c["downrange"], V=c["V_inertial"],
+                    gamma=c["gamma_inertial"], m=c["m"], alpha=c["alpha"], alpha_cmd=wp["alpha_cmd"],
+                    alpha_trim=c["alpha"], theta=c["theta"], theta_dot=c["theta_dot"], q=c["q"],
+                    q_alpha=c["q_alpha"], mach=c["mach"], thrust=c["thrust"], drag=c["drag"], lift=c["lift"],
+                    stage=c["stage"], lat=c["lat"], lon=c["lon"], V_rel=c["V_relative"], gamma_rel=c["gamma_relative"],
+                    heading=c["heading_inertial"], heading_rel=c["heading_relative"], sideslip=c["sideslip"],
+                    alpha_total=c["alpha_total"], q_alpha_total=c["q"] * c["alpha_total"],
+                    x=Y[:, 0], y=Y[:, 1], z=Y[:, 2], vx=Y[:, 3], vy=Y[:, 4], vz=Y[:, 5])
+
+    def figures(self, traj: dict) -> dict:
+        """The rotating model's summary keys (inclination, azimuths, inertial and relative speeds, ...)."""
+        f = rotating_figures(self.problem, self._columns, self.P)
+        keep = ("final_inclination_deg", "inclination_error_deg", "target_inclination_deg", "launch_azimuth_deg",
+                "inertial_azimuth_deg", "final_V_inertial_m_s", "final_V_relative_m_s", "final_gamma_inertial_deg",
+                "liftoff_V_inertial_m_s", "final_raan_deg", "perigee_altitude_m", "apogee_altitude_m",
+                "max_q_alpha_total", "max_sideslip_deg")
+        out = {k: f[k] for k in keep}
+        out.update(final_gamma_relative_deg=math.degrees(float(traj["gamma_rel"][-1])),
+                   untrimmed_launch_azimuth_deg=math.degrees(self.azimuth0),
+                   azimuth_trim_deg=math.degrees(self.azimuth - self.azimuth0), azimuth_trim=dict(self.trim_info),
+                   bin_frame=BIN_FRAME)
+        return out
+
+    def resimulate(self, traj: dict) -> dict:
+        """solve_ivp re-flight of the attitude history (solver.model.rotating_flight.resimulate_rotating)."""
+        return resimulate_rotating(self.problem, traj, self.P, self.tab)

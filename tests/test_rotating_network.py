@@ -1,0 +1,144 @@
+"""The dynamic network over the rotating Earth (issue 12, the network): mode dispatch, the 3-DOF arcs against the
+planar network at omega_E = 0, the goal, the inclination (azimuth trim) and its re-simulation, the pitch-rate
+limit, the files, and the paper mode's refusal. Small grids: seconds each."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from solver import MODES, ProblemError, Solution, default_problem, mode_class, mode_of, solve
+from solver.network.modes.rotating import RotatingModel
+from solver.network.solve import make_model, resimulate_solution
+from solver.model.trajectory import ROTATING_EXTRA_COLUMNS, TRAJECTORY_COLUMNS
+
+DEG = math.pi / 180.0
+SMALL = dict(layers=30, gamma_bins=64, n_controls=7, max_labels=100, dt_max=0.75, dt_max_high=4.0)
+KEYS = ("final_inclination_deg", "launch_azimuth_deg", "final_V_inertial_m_s", "final_V_relative_m_s",
+        "stage2_propellant_left_kg", "dV_rel", "dgamma_deg", "max_pitch_rate_deg_s", "solve_time_s")
+
+
+def rotating(inclination=None, orbit_pass="ascending", dynamic=SMALL, **mission):
+    return default_problem(model={"dynamics": "rotating"}, dynamic=dynamic,
+                           mission={"inclination": None if inclination is None else inclination * DEG,
+                                    "orbit_pass": orbit_pass, **mission})
+
+
+@pytest.fixture(scope="module")
+def due_east():
+    return solve(rotating())
+
+
+def test_the_dynamic_mode_picks_the_rotating_arcs():
+    p = rotating(50.0)
+    assert p.options.mode == "dynamic" and mode_of(p) is RotatingModel
+    assert mode_of(default_problem()) is mode_class("dynamic") and set(MODES) == {"dynamic", "paper"}
+    assert isinstance(make_model(p), RotatingModel)
+
+
+def test_a_rotating_problem_in_paper_mode_is_refused():
+    p = rotating(50.0).replace(options={"mode": "paper"})
+    with pytest.raises(ProblemError) as e:
+        solve(p)
+    assert str(e.value) == "model.dynamics: the paper mode flies 'planar' arcs only so far, got 'rotating'"
+
+
+def test_labels_keep_the_3dof_state_exactly():
+    m = make_model(rotating(70.0))
+    y = m.decode_state(m.first_layer().state[0])
+    y2 = y + np.array([3e3, -2e3, 5e3, 700.0, -300.0, 900.0, -1e3])
+    row = m.encode_state(40.0, y2)
+    assert np.allclose(m.decode_state(row), y2, rtol=0, atol=1e-8)
+    # At the pad: at rest on the ground (v = omega_E z x r, 381 m/s due east at 35 N), on the site.
+    mi = m.problem.mission
+    assert np.linalg.norm(y[3:6]) == pytest.approx(mi.omega_e * (mi.R0 + mi.h0) * math.cos(mi.latitude), rel=1e-12)
+
+
+def test_due_east_ends_optimal_or_unreachable_with_a_verdict(due_east):
+    sol = due_east
+    s = sol.summary
+    # Measured on SMALL: optimal (the terminal refinement meets the tolerances), margin ~150 kg.
+    assert sol.status in ("optimal", "unreachable")
+    for k in KEYS:
+        assert k in s and s[k] is not None, k
+    if sol.status == "unreachable":
+        assert sol.verdict.get("binding") and sol.verdict.get("second_grid")
+        return
+    assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
+    assert s["final_V_inertial_m_s"] == pytest.approx(s["final_V_m_s"])
+    # Due east the inertial speed exceeds the relative one by about the pad's 381 m/s.
+    assert 300 < s["final_V_inertial_m_s"] - s["final_V_relative_m_s"] < 450
+    assert abs(s["inclination_error_deg"]) < 0.05 and s["launch_azimuth_deg"] == pytest.approx(90.0, abs=1e-9)
+    assert s["stage2_propellant_left_kg"] > 0
+
+
+def test_the_trajectory_keeps_the_pitch_rate_limit_and_starts_at_rest(due_east):
+    tr, p = due_east.trajectory, due_east.problem
+    for c in TRAJECTORY_COLUMNS + ROTATING_EXTRA_COLUMNS:
+        assert c in tr and len(tr[c]) == len(tr["t"]), c
+    assert np.max(np.abs(tr["theta_dot"])) <= p.constraints.pitch_rate_max * (1 + 1e-9)
+    assert due_east.summary["max_pitch_rate_deg_s"] <= math.degrees(p.constraints.pitch_rate_max) + 1e-9
+    assert tr["V_rel"][0] == pytest.approx(0.0, abs=1e-9) and tr["h"][0] == pytest.approx(0.0, abs=1e-6)
+    assert tr["theta"][0] == pytest.approx(90 * DEG)
+    # The limits hold on the total angle of attack (pitch and sideslip), to the kernel's slack.
+    lim = np.minimum(p.constraints.alpha_max, p.constraints.q_alpha_max / np.maximum(tr["q"], 1e-9))
+    assert np.all(tr["alpha_total"] <= lim * (1 + 2e-3))
+
+
+def test_the_resimulation_flies_the_same_flight_and_inclination(due_east):
+    r, s = due_east.resim, due_east.summary
+    assert r["status"] == "ok" and r["reached_end"]
+    # Measured: RK4 (0.75 s / 4 s steps) against DOP853: ~1 m, ~5e-3 m/s at the end.
+    assert abs(r["final_dV_m_s"]) < 0.5 and abs(r["final_dh_m"]) < 50 and abs(r["max_dgamma_deg"]) < 0.01
+    assert r["final_inclination_deg"] == pytest.approx(s["final_inclination_deg"], abs=1e-3)
+
+
+def test_the_azimuth_trim_meets_the_inclination():
+    # Polar on the explorer preset (optimal there, measured; 70 deg is unreachable on SMALL and the preset).
+    sol = solve(rotating(90.0, dynamic=mode_class("dynamic").interactive["dynamic"]))
+    s = sol.summary
+    assert sol.status in ("optimal", "unreachable")
+    if sol.status != "optimal":
+        pytest.skip("not optimal on this grid: " + sol.message)
+    # Untrimmed, the corrected azimuth leaves ~+0.1 deg (docs/MODEL.md, section 12); the trim removes it.
+    assert s["azimuth_trim"]["initial_error_deg"] > 0.03
+    assert abs(s["inclination_error_deg"]) < 0.01
+    assert abs(sol.resim["inclination_error_deg"]) < 0.01
+    assert s["launch_azimuth_deg"] == pytest.approx(s["untrimmed_launch_azimuth_deg"] + s["azimuth_trim_deg"])
+    assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
+
+
+def test_omega_zero_matches_the_planar_network():
+    # The same slow vertical start in both, no Earth rotation. The planar arcs stall below 1 m/s, and from a
+    # few m/s the near-rest flight amplifies the two integrators' differences (measured at 2 m/s: 0.9 m/s,
+    # 1 m); at 20 m/s they stay at the integrators' own level.
+    mission = dict(omega_e=0.0, v0=20.0)
+    planar = default_problem(dynamic=SMALL, mission=mission, options=dict(resimulate=False))
+    rot = planar.replace(model={"dynamics": "rotating"})
+    a, b = solve(planar, verdict=False), solve(rot, verdict=False)
+    assert a.status == b.status
+    ta, tb = a.trajectory, b.trajectory
+    # The same arcs (the same commands, layer by layer) in other coordinates: RK4 on (r, v) against RK4 on
+    # (V, gamma, r, beta). Measured: 4e-4 s, 0.04 m/s, 1.2e-6 rad, 0.22 m; the margin within 1e-10 kg.
+    assert len(ta["t"]) == len(tb["t"]) and np.array_equal(ta["alpha_cmd"], tb["alpha_cmd"])
+    assert np.max(np.abs(ta["t"] - tb["t"])) < 5e-3
+    assert np.max(np.abs(ta["V"] - tb["V"])) < 0.2
+    assert np.max(np.abs(ta["gamma"] - tb["gamma"])) < 1e-5
+    assert np.max(np.abs(ta["h"] - tb["h"])) < 1.0
+    assert b.summary["stage2_propellant_left_kg"] == pytest.approx(a.summary["stage2_propellant_left_kg"], abs=0.5)
+    assert abs(b.summary["inclination_error_deg"]) < 1e-6 and b.summary["max_sideslip_deg"] < 1e-8
+
+
+def test_files_and_a_later_resimulation(tmp_path, due_east):
+    off = solve(rotating().replace(options=dict(resimulate=False)), verdict=False)
+    assert off.resim == {"status": "off"}
+    again = resimulate_solution(off)
+    assert again.resim["status"] == "ok" and abs(again.resim["final_dV_m_s"]) < 0.5
+    paths = due_east.save(tmp_path)
+    npz = Solution.from_npz(paths["npz"])
+    for c in ("lat", "lon", "V_rel", "x"):
+        assert np.array_equal(npz.trajectory[c], due_east.trajectory[c])
+    js = Solution.from_json(paths["json"])
+    assert js.problem.model.dynamics == "rotating" and js.status == due_east.status
+    assert np.allclose(js.trajectory["V"], due_east.trajectory["V"])

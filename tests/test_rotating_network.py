@@ -95,7 +95,7 @@ def test_the_resimulation_flies_the_same_flight_and_inclination(due_east):
 
 
 def test_the_azimuth_trim_meets_the_inclination():
-    # Polar on the explorer preset (optimal there, measured; 70 deg is unreachable on SMALL and the preset).
+    # Polar on the explorer preset (optimal there, measured).
     sol = solve(rotating(90.0, dynamic=mode_class("dynamic").interactive["dynamic"]))
     s = sol.summary
     assert sol.status in ("optimal", "unreachable")
@@ -103,8 +103,10 @@ def test_the_azimuth_trim_meets_the_inclination():
         pytest.skip("not optimal on this grid: " + sol.message)
     # Untrimmed, the corrected azimuth leaves ~+0.1 deg (docs/MODEL.md, section 12); the trim removes it.
     assert s["azimuth_trim"]["initial_error_deg"] > 0.03
-    assert abs(s["inclination_error_deg"]) < 0.01
-    assert abs(sol.resim["inclination_error_deg"]) < 0.01
+    # The trim stops at 0.005 deg; a refinement after it (V or gamma left the tolerances) moves the
+    # inclination again (measured on the plane bins: -0.011 deg). The issue asks for 0.1 deg.
+    assert abs(s["inclination_error_deg"]) < 0.02
+    assert abs(sol.resim["inclination_error_deg"]) < 0.02
     assert s["launch_azimuth_deg"] == pytest.approx(s["untrimmed_launch_azimuth_deg"] + s["azimuth_trim_deg"])
     assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
 
@@ -142,3 +144,17 @@ def test_files_and_a_later_resimulation(tmp_path, due_east):
     js = Solution.from_json(paths["json"])
     assert js.problem.model.dynamics == "rotating" and js.status == due_east.status
     assert np.allclose(js.trajectory["V"], due_east.trajectory["V"])
+
+
+def test_retrograde_keeps_labels_and_never_pitches_past_vertical():
+    # 98 deg from 35 N (azimuth ~347 deg): the ground's 381 m/s eastward is most of every pad label's inertial
+    # velocity, so inertial bins kept one label a layer and it pitched backwards (all gone by layer 3 to the
+    # backward prune). The pitch cap and the plane bins keep the network spread (measured: ~50 labels at layer 6).
+    from solver.network.layout import S_THETA
+    from solver.network.sweep import run_sweep
+    p = rotating(98.0)
+    m = make_model(p)
+    res = run_sweep(m, p.dynamic.layers)
+    assert all(lay.state.shape[0] > 0 for lay in res.layers)
+    assert res.layers[6].state.shape[0] >= 10
+    assert max(float(np.max(lay.state[:, S_THETA])) for lay in res.layers) <= 0.5 * math.pi + 1e-12

@@ -35,6 +35,10 @@ from .kernels_dynamic import (ARC_DESCENDS, ARC_LANDED, ARC_LIMIT, ARC_STALLS, A
 
 ARC_BACKWARD = 6      # landed flying backwards in the launch plane (gamma_p beyond BACKWARD_GAMMA_P): another orbit
 BACKWARD_GAMMA_P = 0.5 * math.pi + 5.0 * math.pi / 180.0   # rad; near-vertical flight may lean back a little
+# The pitch attitude never passes the local vertical (theta <= THETA_MAX): pitching backwards in the launch
+# plane would fly the azimuth + 180 deg, another orbit. The aim is clipped there (counted as saturated upwards,
+# so larger commands are duplicates). math.inf: no cap (the prune above alone).
+THETA_MAX = 0.5 * math.pi
 # Fields of fly_arc_rot's result tuple (the end state (r, v, m) goes into its `yout` argument).
 FR_STATUS, FR_T, FR_THETA, FR_QA_MAX, FR_ALPHA0, FR_STEPS, FR_SAT_UP, FR_SAT_DOWN = range(8)
 # Columns of the step record: time, the state after each step (r, v ECI, m) and the attitude.
@@ -189,6 +193,9 @@ def rot_step(t, y, th, ac, dt, hold, w_back, st, P, fa, aa, am, acl, acd, k1, k2
         elif w <= -rate:
             w = -rate
             down = True
+        if th + w * dt > THETA_MAX:   # never past the vertical (th <= THETA_MAX already: |w| shrinks)
+            w = (THETA_MAX - th) / dt
+            up = True
     h2 = 0.5 * dt
     for i in range(n):
         yt[i] = y[i] + h2 * k1[i]
@@ -332,6 +339,27 @@ def rotating_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, st
             o[S_ALPHA_TRIM] = res[FR_ALPHA0]
             o[S_QALPHA] = res[FR_QA_MAX]
             o[S_CTRL] = c
+
+
+@njit(**NUMBA_OPTS)
+def plane_gamma(states, P, geo, v_blend, out):
+    """out[k]: the flight-path angle of label row states[k] that its bin sees: of the in-plane part of
+    v_rel + f omega_E z x r, f = min(1, |v_rel| / v_blend), in (-180, 180] (beyond 90 deg: flying backwards
+    along the plane), 90 deg at rest. f = 0 (v_blend = inf): the relative gamma_p the attitude flies, which
+    tells the pad's labels apart (their inertial velocity is the ground's); f = 1 near orbit: the inertial
+    flight-path angle of the goal (in the plane)."""
+    y = np.empty(N_STATE)
+    om = P[P_OMEGA]
+    for k in range(states.shape[0]):
+        decode(states[k], P, geo, y)
+        ux, uy, uz, ex, ey, ez, _, _, _ = _along(states[k, S_T], y[0], y[1], y[2], P)
+        wx, wy, wz = y[3] + om * y[1], y[4] - om * y[0], y[5]
+        vrel = math.sqrt(wx * wx + wy * wy + wz * wz)
+        f = min(1.0, vrel / v_blend)
+        wx, wy = wx - f * om * y[1], wy + f * om * y[0]
+        v_up = wx * ux + wy * uy + wz * uz
+        v_al = wx * ex + wy * ey + wz * ez
+        out[k] = 0.5 * math.pi if vrel <= VREL_MIN_M_S else math.atan2(v_up, v_al)
 
 
 @njit(**NUMBA_OPTS)

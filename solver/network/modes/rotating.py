@@ -37,11 +37,16 @@ from .dynamic import (COARSEN_STEP, REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS, 
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS)
 from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_GEO, N_RREC, RR_T,
-                               RR_THETA, RR_Y, decode, encode, fly_arc_rot, relative_motion, rotating_arcs)
+                               RR_THETA, RR_Y, decode, encode, fly_arc_rot, plane_gamma, relative_motion,
+                               rotating_arcs)
 
-#: "inertial": labels are binned by their inertial (gamma, V), the quantities of the goal; "relative": by the
-#: ground-relative ones (measured: docs/MODES.md).
-BIN_FRAME = "inertial"
+#: How labels are binned (measured: docs/MODES.md): "plane" by (gamma_b, V inertial), gamma_b the in-plane
+#: flight-path angle of v_rel + f omega_E z x r with f = min(1, |v_rel| / BIN_BLEND_M_S) (kernels_rotating.
+#: plane_gamma): relative near the pad, where every attitude has about the ground's inertial velocity, inertial
+#: (the goal's) from BIN_BLEND_M_S on, and flying backwards in bins of its own; "inertial" by the inertial
+#: (gamma, V); "relative" by the ground-relative ones; "union": the winners of the inertial and the plane bins.
+BIN_FRAME = "plane"
+BIN_BLEND_M_S = 1000.0
 INCLINATION_TRIM_TOL_RAD = math.radians(0.005)   # the trim stops once the inclination is this close
 TRIM_PROBE_RAD = math.radians(0.05)              # the secant's first azimuth step
 TRIM_MAX_RAD = math.radians(2.0)                 # the trim never turns the plane further than this
@@ -133,14 +138,34 @@ class RotatingModel(DynamicModel):
     def _winners(self, cand: np.ndarray, arcs: np.ndarray, key: np.ndarray, widen: float) -> np.ndarray:
         if BIN_FRAME == "inertial":
             return super()._winners(cand, arcs, key, widen)
-        # Ground-relative bins: the same rule on (gamma_rel, V_rel) of each label.
-        rel = np.empty((arcs.size, 2))
-        relative_motion(np.ascontiguousarray(cand[arcs]), self.P, self.geo, rel)
+        if BIN_FRAME == "union":
+            # The winners of the inertial (gamma, V) bins and of the in-plane relative ones: the inertial bins
+            # resolve the goal, the relative ones the attitudes near the pad (and forward against backward).
+            a = super()._winners(cand, arcs, key, widen)
+            b = self._frame_winners(cand, arcs, key, widen, "plane")
+            return np.union1d(a, b)
+        return self._frame_winners(cand, arcs, key, widen, BIN_FRAME)
+
+    def _frame_winners(self, cand, arcs, key, widen, frame):
         d = self.problem.dynamic
+        sub = np.ascontiguousarray(cand[arcs])
+        if frame == "plane":
+            # gamma: the in-plane relative gamma_p (what the attitude flies: it tells the pad's labels apart,
+            # where the inertial (gamma, V) of every attitude is about the ground's 381 m/s eastward, and it
+            # separates forward from backward flight); V: inertial, the goal's.
+            g = np.empty(arcs.size)
+            plane_gamma(sub, self.P, self.geo, BIN_BLEND_M_S, g)
+            V = cand[arcs, S_V]
+        else:   # "relative": the ground-relative (gamma, V)
+            rel = np.empty((arcs.size, 2))
+            relative_motion(sub, self.P, self.geo, rel)
+            V, g = rel[:, 0], rel[:, 1]
         n_g = max(1, int(self.n_gamma / widen))
         width = self.speed_bin * widen
         n_v = int(math.ceil(self.speed_range / width))
-        bins = gamma_bins(rel[:, 1], n_g) * n_v + np.minimum((rel[:, 0] / width).astype(np.int64), n_v - 1)
+        back = g > 0.5 * np.pi
+        gb = np.where(back, n_g + gamma_bins(np.pi - g, n_g), gamma_bins(g, n_g))
+        bins = gb * n_v + np.minimum((V / width).astype(np.int64), n_v - 1)
         order = np.lexsort((arcs, key[arcs], bins))
         b = bins[order]
         first = np.ones(b.size, bool)

@@ -6,7 +6,8 @@
     python bench/rotating_bench.py --grids explorer     # the explorer preset only (DynamicModel.interactive)
     python bench/rotating_bench.py --inclinations 35,70 --pass descending
 
-Each case is the default vehicle with [model] dynamics = "rotating" and [final] inclination set, solved with
+Each case is assets/vehicles/rotating_example.toml (the default vehicle, [model] dynamics = "rotating", its
+[dynamic] table the documented 3-D grid) with [final] inclination set, solved with
 solver.solve (verdict on, re-simulation on) after a small warm-up solve (the Numba compile is not timed).
 Reported per case: status, margin (stage-2 propellant left), V and gamma errors (inertial), the inclination
 error of the network's trajectory and of its solve_ivp re-flight, the launch azimuth and its trim, the
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -25,31 +27,66 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
-from results_io import write_results  # noqa: E402
+from results_io import timed, write_results  # noqa: E402
 
 INCLINATIONS = (35.0, 50.0, 70.0, 90.0, 98.0)
 
 
-def case(inclination: float, orbit_pass: str, grid: str) -> dict:
-    from solver import default_problem, mode_class, solve
-    dyn = dict(mode_class("dynamic").interactive["dynamic"]) if grid == "explorer" else {}
-    p = default_problem(model={"dynamics": "rotating"}, dynamic=dyn,
-                        mission={"inclination": math.radians(inclination), "orbit_pass": orbit_pass})
-    t = time.perf_counter()
-    sol = solve(p)
-    wall = time.perf_counter() - t
+def problem_for(inclination: float, orbit_pass: str, grid: str):
+    """The rotating example vehicle (its [dynamic] table is the documented 3-D grid) at an inclination; on the
+    explorer's preset (the rotating arc model's `interactive`) for grid "explorer"."""
+    from solver import load_problem, mode_of
+    from solver.model.resources import VEHICLES_DIR
+    p = load_problem(VEHICLES_DIR / "rotating_example.toml",
+                     mission={"inclination": math.radians(inclination), "orbit_pass": orbit_pass})
+    if grid == "explorer":
+        p = p.replace(dynamic=dict(mode_of(p).interactive["dynamic"]))
+    return p
+
+
+def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocation: bool) -> dict:
+    from solver import solve
+    p = problem_for(inclination, orbit_pass, grid)
+    times, sol = timed(lambda: solve(p), repeats)
     s, r = sol.summary, sol.resim
     keys = ("stage2_propellant_left_kg", "dV_rel", "dV_m_s", "dgamma_deg", "final_inclination_deg",
-            "inclination_error_deg", "launch_azimuth_deg", "untrimmed_launch_azimuth_deg", "azimuth_trim_deg",
-            "final_V_inertial_m_s", "final_V_relative_m_s", "max_pitch_rate_deg_s", "max_q_alpha_total",
-            "max_sideslip_deg", "solve_time_s", "arcs_evaluated", "refined", "flight_time_s")
+            "inclination_error_deg", "launch_azimuth_deg", "inertial_azimuth_deg", "untrimmed_launch_azimuth_deg",
+            "azimuth_trim_deg", "final_V_inertial_m_s", "final_V_relative_m_s", "liftoff_V_inertial_m_s",
+            "max_pitch_rate_deg_s", "max_q_alpha_total", "max_sideslip_deg", "solve_time_s", "arcs_evaluated",
+            "refined", "flight_time_s")
     row = dict(inclination_deg=inclination, orbit_pass=orbit_pass, grid=grid, status=sol.status, message=sol.message,
-               wall_s=wall, **{k: s.get(k) for k in keys},
+               wall_s=statistics.median(times), times_s=times, **{k: s.get(k) for k in keys},
                resim_status=r.get("status"), resim_final_dV_m_s=r.get("final_dV_m_s"),
                resim_final_dh_m=r.get("final_dh_m"), resim_inclination_error_deg=r.get("inclination_error_deg"))
     if sol.status == "unreachable":
         row["binding"] = sol.verdict.get("binding")
+    if collocation:
+        from solver.baselines.collocation_rotating import solve_collocation_rotating
+        t = time.perf_counter()
+        c = solve_collocation_rotating(p, network=sol)
+        row["collocation"] = dict(status=c.status, success=bool(c.success), margin_kg=c.summary.get("stage2_propellant_left_kg"),
+                                  t_f=c.summary.get("final_time_s"), inclination_deg=c.summary.get("final_inclination_deg"),
+                                  wall_s=time.perf_counter() - t)
+        if c.success and sol.status == "optimal" and row["collocation"]["margin_kg"]:
+            row["network_over_collocation_pct"] = 100 * s["stage2_propellant_left_kg"] / row["collocation"]["margin_kg"]
     return row
+
+
+def markdown(rows: list) -> str:
+    """The table docs/MODEL.md section 12 and the README quote."""
+    head = ("| grid | i (deg) | Az (deg) | v_E sin Az_i (m/s) | status | margin (kg) | dV (%) | dγ (deg) | "
+            "inclination error (deg) | sweep (s) | solve call, median (s) | 3-D collocation (kg) | network / collocation (%) |")
+    out = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        vE = r["liftoff_V_inertial_m_s"] * math.sin(math.radians(r["inertial_azimuth_deg"]))
+        c = r.get("collocation") or {}
+        cm = f"{c['margin_kg']:.1f}" if c.get("success") and c.get("margin_kg") is not None else (c.get("status") or "")
+        pct = f"{r['network_over_collocation_pct']:.1f}" if r.get("network_over_collocation_pct") else ""
+        margin = f"{r['stage2_propellant_left_kg']:.1f}" if r["status"] == "optimal" else ""
+        out.append(f"| {r['grid']} | {r['inclination_deg']:g} | {r['launch_azimuth_deg']:.1f} | {vE:.0f} | {r['status']} | "
+                   f"{margin} | {100 * r['dV_rel']:+.3f} | {r['dgamma_deg']:+.3f} | {r['inclination_error_deg']:+.4f} | "
+                   f"{r['solve_time_s']:.2f} | {r['wall_s']:.2f} | {cm} | {pct} |")
+    return "\n".join(out)
 
 
 def main(argv=None) -> int:
@@ -57,23 +94,30 @@ def main(argv=None) -> int:
     ap.add_argument("--grids", default="explorer,documented", help="explorer and/or documented (comma-separated)")
     ap.add_argument("--inclinations", default=",".join(f"{i:g}" for i in INCLINATIONS))
     ap.add_argument("--pass", dest="orbit_pass", default="ascending", choices=("ascending", "descending"))
+    ap.add_argument("--repeats", type=int, default=3, help="solve calls per case; the median wall time is reported")
+    ap.add_argument("--collocation", action="store_true", help="also solve the 3-D collocation from the network's guess")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "rotating_bench.json"))
     a = ap.parse_args(argv)
-    from solver import default_problem, solve
+    from solver import solve
     load = os.getloadavg()
-    solve(default_problem(model={"dynamics": "rotating"}, dynamic=dict(layers=5)), verdict=False)   # compile
+    solve(problem_for(50.0, "ascending", "explorer").replace(dynamic=dict(layers=5)), verdict=False)   # compile
     rows = []
     for grid in a.grids.split(","):
         for inc in (float(x) for x in a.inclinations.split(",")):
-            row = case(inc, a.orbit_pass, grid)
+            row = case(inc, a.orbit_pass, grid, a.repeats, a.collocation)
             rows.append(row)
             print(f"{grid:10s} i={inc:5.1f}  {row['status']:17s} margin {row['stage2_propellant_left_kg']:7.1f} kg  "
                   f"dV {100 * row['dV_rel']:+.3f} %  dgamma {row['dgamma_deg']:+.3f} deg  "
                   f"inc err {row['inclination_error_deg']:+.4f} (resim {row['resim_inclination_error_deg']:+.4f}) deg  "
                   f"Az {row['launch_azimuth_deg']:.3f} (trim {row['azimuth_trim_deg']:+.3f})  "
                   f"sweep {row['solve_time_s']:.2f} s  wall {row['wall_s']:.2f} s", flush=True)
-    write_results(Path(a.out), load, threads=os.environ.get("NUMBA_NUM_THREADS", "default"), rows=rows)
-    print(f"wrote {a.out}")
+    write_results(Path(a.out), load, threads=os.environ.get("NUMBA_NUM_THREADS", "default"), repeats=a.repeats,
+                  rows=rows)
+    from solver.network.solution import atomic_write
+    md = markdown(rows)
+    atomic_write(Path(a.out).with_suffix(".md"), f"# Rotating Earth (`python bench/rotating_bench.py`)\n\n{md}\n")
+    print(md)
+    print(f"wrote {a.out} and its .md")
     return 0
 
 

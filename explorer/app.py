@@ -23,7 +23,8 @@ import viser
 from solver import Problem, ProblemError, flat_values, mode_of, resimulate_solution, solve
 from solver.model import schema
 from solver.model.program import fly_program
-from solver.network.layout import S_BETA, S_R
+from solver.network.layout import S_BETA, S_R, S_T, S_XTRACK
+from solver.network.modes import variant
 
 from .controls import Controls
 from .panels import Panels
@@ -111,6 +112,7 @@ class ExplorerApp:
         self.program: dict | None = None             #: the last eq 9 program flight shown (fly_program's dict)
         self._program_key: str | None = None         #: program_inputs() of the last program flight requested
         self.program_at = 0.0                        #: perf_counter when the last program flight was shown
+        self._framed: str | None = None              #: model.dynamics of the result the camera last framed
         self._last_push = 0.0
         self._lock = threading.Lock()
 
@@ -211,7 +213,9 @@ class ExplorerApp:
             problem = self.controls.problem()
         except ProblemError as e:
             self._invalid(e, event.client)
+            self.controls.note_orbit(None, e)
             return
+        self.controls.note_orbit(problem)
         if self.controls.auto.value:
             # The program is flown once this solve's result is on screen (_on_done): never alongside the solve.
             self.request_solve(problem, debounce=True, client=event.client)
@@ -240,6 +244,10 @@ class ExplorerApp:
         """Set a mode's network to its interactive settings, or ("file") to the selected vehicle file's own."""
         sec = mode.settings
         if kind == "interactive":
+            try:   # the 3-D preset when the panel's dynamics are rotating
+                mode = variant(mode, self.controls.problem().model.dynamics)
+            except ProblemError:
+                pass
             self.controls.set_section(sec, mode.interactive.get(sec, {}))
         else:
             try:
@@ -305,7 +313,10 @@ class ExplorerApp:
 
     def _on_layer(self, req, j, p, reached, state) -> None:
         f = self._field
-        f.add_layer(j, p, reached, state[:, S_R], state[:, S_BETA])
+        if f.rotating:   # the 3-DOF labels: also their angle out of the launch plane and their time (ECI)
+            f.add_layer(j, p, reached, state[:, S_R], state[:, S_BETA], state[:, S_XTRACK], state[:, S_T])
+        else:
+            f.add_layer(j, p, reached, state[:, S_R], state[:, S_BETA])
         now = time.monotonic()
         if now - self._last_push >= PUSH_INTERVAL_S:
             self._last_push = now
@@ -323,17 +334,25 @@ class ExplorerApp:
         self.last_solution = sol
         good = sol.status in GOOD
         if not same_field:
-            field = LabelField.from_solution(sol)
+            streamed = self._field
+            # A rotating solution's positions are (r, beta) only: the streamed field, when it holds every label of
+            # this result, also has their times and out-of-plane angles (exact ECI positions).
+            if streamed is not None and streamed.rotating and streamed.problem is sol.problem and streamed.matches(sol):
+                field = streamed
+            else:
+                field = LabelField.from_solution(sol)
             lo, hi = self.scene.show_field(field, positions=True)
             self.panels.set_legend(lo, hi, field.fixed)
             self.panels.set_field_note(field)
         s = sol.summary
         head = f"**{sol.status}** (solve #{req.id}, {s.get('total_time_s', math.nan):.2f} s)"
         if good:
-            first = self.shown_solution is None
+            dynamics = sol.problem.model.dynamics
+            first = self.shown_solution is None or dynamics != self._framed
             self.shown_solution = sol
-            self.scene.show_trajectory(sol.trajectory, sol.resim.get("flight"), good=True)
+            self.scene.show_trajectory(sol.trajectory, sol.resim.get("flight"), good=True, summary=sol.summary)
             if first:   # now the flight's extent is known: frame it (and make Reset View return here)
+                self._framed = dynamics
                 self._camera_defaults()
                 for cl in list(self.server.get_clients().values()):
                     try:
@@ -376,7 +395,8 @@ class ExplorerApp:
                 result = {"error": f"{type(err).__name__}: {err}"}
                 self.scene.show_program(None)
             else:
-                self.scene.show_program(result["trajectory"], label=f"eq 9 program: {result['message']}")
+                planar = " (planar model)" if req.problem.model.dynamics == "rotating" else ""
+                self.scene.show_program(result["trajectory"], label=f"eq 9 program{planar}: {result['message']}")
             self.program = result
             self.panels.set_program(result)
             self.program_at = time.perf_counter()

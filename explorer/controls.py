@@ -6,10 +6,11 @@ Callbacks never solve: `Controls.problem()` turns the current values into a vali
 from __future__ import annotations
 
 import contextlib
+import math
 from pathlib import Path
 
 from solver import MODES, Problem, Weights, build_problem, flat_values, load_problem, mode_of
-from solver.model import schema
+from solver.model import rotating, schema
 from solver.model.resources import DEFAULT_VEHICLE, VEHICLES_DIR
 from solver.model.schema import STAGE, Spec
 from solver.network.modes import choices
@@ -22,6 +23,11 @@ TABLE_TITLES = {"options": "Mode and options", "weights": "Weights (shown normal
                 "alpha_program": "Alpha program (eq 9)", "constraints": "Constraints", "initial": "Initial conditions",
                 "final": "Target orbit", "constants": "Earth constants", "vehicle": "Vehicle", STAGE: "Stages",
                 "data": "Data files and dispersion factors", "model": "Dynamics model"}
+#: The Earth model and the orbit plane: a folder of their own at the top (open), out of their tables' folders.
+ORBIT_KEYS = ("model.dynamics", "final.inclination", "final.pass", "model.j2")
+ORBIT_TITLE = "Earth model and orbit plane"
+#: Fields shown as a slider although their schema spec is a number box (often moved, narrow range).
+SLIDER_KEYS = ("final.inclination",)
 #: Tables a vehicle file brings with it when picked in the dropdown (the rest are the user's settings).
 VEHICLE_TABLES = ("vehicle", STAGE, "initial", "final", "constants", "constraints", "alpha_program", "data", "model")
 
@@ -32,6 +38,11 @@ def vehicle_choices(extra: Path | None = None) -> dict[str, Path]:
     if extra is not None and Path(extra).resolve() not in out.values():
         out[Path(extra).stem] = Path(extra).resolve()
     return out
+
+
+def on_step(v: float, spec: Spec) -> float:
+    """v rounded to the field's GUI step (a slider shows no value between its steps)."""
+    return round(v / spec.step) * spec.step if spec.step else v
 
 
 class Controls:
@@ -85,7 +96,15 @@ class Controls:
         values = flat_values(p)
         active = mode_of(p)
         by_table: dict[str, list] = {}
+        specs_by_key = {s.key: s for s in schema.all_specs()}
+        with g.add_folder(ORBIT_TITLE, expand_by_default=True):
+            for key in ORBIT_KEYS:
+                if key in specs_by_key:
+                    self._add_field(specs_by_key[key], values, p)
+            self.orbit_note = g.add_markdown("")
         for s in schema.all_specs():
+            if s.key in ORBIT_KEYS:
+                continue
             by_table.setdefault(s.key.split(".")[0], []).append(s)
         network_of = {m.settings: m for m in MODES.values()}
         for table in (*FIRST_TABLES, *(t for t in by_table if t not in FIRST_TABLES)):
@@ -99,14 +118,52 @@ class Controls:
                 for s in specs:
                     if table == STAGE and s.key.endswith(".name"):
                         g.add_markdown(f"**stage {schema.stage_number(s.key)}**")
-                    self.fields[s.key] = FieldInput(g, s, values[s.key], choices(s), self._changed)
-                    self.inputs.extend(self.fields[s.key].handles)
+                    self._add_field(s, values, p)
                 if table == "weights":
                     self.w_note = g.add_markdown("")
                 if mode is not None:
                     self._build_presets(mode)
         self._note_weights()
         self._note_vehicle(p)
+        self.note_orbit(p)
+
+    def _add_field(self, s: Spec, values: dict, p: Problem) -> None:
+        slider = s.key in SLIDER_KEYS
+        # An auto inclination is the launch latitude (due east): the slider starts there.
+        none_value = on_step(abs(math.degrees(p.mission.latitude)), s) if s.key == "final.inclination" else None
+        self.fields[s.key] = FieldInput(self.gui, s, values[s.key], choices(s), self._changed, slider=slider,
+                                        none_value=none_value)
+        self.inputs.extend(self.fields[s.key].handles)
+
+    def note_orbit(self, prob: Problem | None, err: Exception | None = None) -> None:
+        """The line under the orbit-plane inputs: the reachable inclinations and the launch azimuth the current
+        values give (rotating model), or why they are not valid."""
+        if getattr(self, "orbit_note", None) is None:
+            return
+        if prob is None:
+            self.orbit_note.content = f"**invalid:** {err}" if err is not None else ""
+            return
+        mi = prob.mission
+        box = self.fields.get("final.inclination")
+        if box is not None and box.value is None:   # auto: due east, so the slider shows the latitude
+            box.none_value = on_step(abs(math.degrees(mi.latitude)), box.spec)
+            with self.suspended():
+                box.handle.value = box.none_value
+        lo, hi = (math.degrees(x) for x in rotating.inclination_range(mi.latitude))
+        reach = f"from {abs(math.degrees(mi.latitude)):.1f} deg latitude: inclinations {lo:.1f}-{hi:.1f} deg"
+        if prob.model.dynamics != "rotating":
+            self.orbit_note.content = (f"planar model: the inclination and pass are not flown (the flight plane "
+                                       f"follows initial.launch_azimuth); {reach}")
+            return
+        try:
+            az, az_i = rotating.launch_azimuths(mi)
+            inc = rotating.target_inclination(mi)
+        except (ArithmeticError, ValueError) as e:
+            self.orbit_note.content = f"**invalid:** {e}"
+            return
+        self.orbit_note.content = (f"i = **{math.degrees(inc):.1f} deg** ({mi.orbit_pass}): launch azimuth "
+                                   f"**{math.degrees(az):.2f} deg** from north (relative to the ground; inertial "
+                                   f"{math.degrees(az_i):.2f}); {reach}")
 
     def _build_vehicle_choice(self, p: Problem) -> None:
         g = self.gui
@@ -202,8 +259,10 @@ class FieldInput:
     """The GUI input of one schema field: a slider, number box, dropdown, checkbox or text, plus an
     'auto'/'off' checkbox for an optional field; values in the field's unit."""
 
-    def __init__(self, gui, spec: Spec, value, opts: tuple, on_change):
+    def __init__(self, gui, spec: Spec, value, opts: tuple, on_change, *, slider: bool = False,
+                 none_value: float | None = None):
         self.spec = spec
+        self.none_value = none_value   #: the number shown while an optional's box is ticked
         unit = f" ({spec.unit})"
         label = f"{spec.label}{unit}" if spec.kind in ("float", "int") else spec.label
         hint = f"[{spec.key}] {spec.help + '. ' if spec.help else ''}{spec.range_text() if not opts else ''}".strip()
@@ -219,20 +278,27 @@ class FieldInput:
         else:
             v = self._start_value(value)
             kw = dict(min=spec.lo, max=spec.hi, step=spec.step or (1 if spec.kind == "int" else None))
-            if spec.slider:
+            if spec.slider or slider:
                 h = gui.add_slider(label, initial_value=v, hint=hint, **kw)
             else:
                 h = gui.add_number(label, v, hint=hint, **kw)
         self.handle = h
         self.handles = [x for x in (self.none_box, h) if x is not None]
+        if self.none_box is not None and spec.kind in ("float", "int"):
+            h.on_update(self._user_set)   # first: the solve the change asks for sees the box unticked
         for x in self.handles:
             x.on_update(on_change)
+
+    def _user_set(self, event) -> None:
+        """A number an optional's user moves is meant: untick its 'auto'/'off' box (not for values set from code)."""
+        if event.client is not None and self.none_box.value:
+            self.none_box.value = False
 
     def _start_value(self, value):
         """A number to show: the value, or (an optional's None) the low end of the range."""
         s = self.spec
         if value is None:
-            value = 0.0 if s.zero_is_none else (s.lo or 0.0)
+            value = self.none_value if self.none_value is not None else 0.0 if s.zero_is_none else (s.lo or 0.0)
         return int(value) if s.kind == "int" else float(value)
 
     @property

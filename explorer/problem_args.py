@@ -10,7 +10,7 @@ from pathlib import Path
 from solver import MODES, Problem, build_problem, load_problem, mode_class
 from solver.model import schema
 from solver.model.schema import Spec
-from solver.network.modes import choices
+from solver.network.modes import choices, variant
 
 SET = "set:"          # argparse dest prefix of a schema field's flag
 
@@ -89,8 +89,8 @@ def problem_from_args(args: argparse.Namespace, defaults: bool = False) -> Probl
     values = flag_values(args)
     mode = mode_class(values.get("options.mode", base.options.mode))
     if defaults:
-        for m in MODES.values():
-            base = base.replace(**m.interactive)
+        for m in MODES.values():   # a rotating problem's dynamic network: the 3-D preset (RotatingModel)
+            base = base.replace(**variant(m, values.get("model.dynamics", base.model.dynamics)).interactive)
     if getattr(args, "layers", None) is not None:
         values.setdefault(f"{mode.settings}.{mode.layers_field}", args.layers)
     if "grid.m" in values and "grid.K" not in values and base.grid.K > values["grid.m"]:

@@ -18,6 +18,13 @@ Entities (see docs/RECORDINGS.md):
                    pitch_rate_limit), resim/* (re-flight)
 The final trajectory's waypoint where it crosses layer j (world/vehicle, flight/*) is also logged at
 layer = j, so the plots are not empty on that timeline.
+
+A rotating-Earth problem (model.dynamics = "rotating") is recorded in ECI (the Earth-fixed axes at lift-off,
+as above): world/trajectory, world/vehicle and world/resim_flight from the flight's x, y, z (or t, lat, lon);
+world/labels from the labels' (r, beta, out-of-plane angle, t) in the network's Earth-fixed launch plane turned
+by omega_E (t - t_lift) (record_solution: Solution.positions has no label times; each label gets the path's time
+at its radius); world/ground_track (static) the flight's lat/lon on the globe; world/target_orbit the circle at
+h_f with the target inclination through the flight's final node.
 """
 from __future__ import annotations
 
@@ -33,10 +40,11 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from solver import Problem, Solution, mode_of, summary_rows
-from solver.network.layout import S_BETA, S_R
+from solver.network.layout import S_BETA, S_R, S_T, S_XTRACK
 
 from .panels import attitude, diagnosis_text, envelope_text
-from .scene import EARTH_TEXTURE, VIRIDIS_STOPS, Plane
+from .scene import (EARTH_TEXTURE, VIRIDIS_STOPS, Plane, RotatingFrame, eci_flight_xyz, flight_raan, is_eci_flight,
+                    orbit_normal, path_time, ring)
 
 APPLICATION_ID = "ascent_network"
 KM = 1e3                          #: m per scene unit
@@ -97,9 +105,32 @@ def check_viewer_address(url: str, *, allow_remote: bool = False, timeout_s: flo
 
 # ------------------------------------------------------------------ geometry (pure numpy)
 def flight_plane(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vectors (u_site, u_downrange) of the flight plane, Earth-centred Earth-fixed axes."""
-    plane = Plane.from_mission(problem.mission)
+    """Unit vectors (u_site, u_downrange) of the flight plane, Earth-centred Earth-fixed axes (rotating: the
+    network's launch plane, at the launch azimuth the inclination gives)."""
+    frame = RotatingFrame.from_problem(problem)
+    plane = frame.plane if frame is not None else Plane.from_mission(problem.mission)
     return plane.site, plane.down
+
+
+def flight_points(problem: Problem, tr: dict) -> np.ndarray:
+    """(N, 3) scene positions (km) of a trajectory or re-flight: ECI for a rotating-model one, else in the plane."""
+    mi = problem.mission
+    if is_eci_flight(tr):
+        return (eci_flight_xyz(tr, mi.R0, mi.omega_e, mi.t0) / KM).astype(np.float32)
+    return plane_points(problem, mi.R0 + np.asarray(tr["h"], float), tr["beta"])
+
+
+def target_orbit_points(problem: Problem, tr: dict | None = None, summary: dict | None = None) -> np.ndarray:
+    """(721, 3) scene positions (km) of the target orbit: in the flight plane, or (rotating) at the target
+    inclination through the flight's final node (before a flight: the node the launch geometry predicts)."""
+    mi = problem.mission
+    frame = RotatingFrame.from_problem(problem)
+    if frame is None:
+        circle = np.linspace(0, 2 * math.pi, 721)
+        return plane_points(problem, np.full_like(circle, mi.R0 + mi.h_f), circle)
+    raan = flight_raan(tr, summary) if tr is not None else None
+    normal = frame.predicted_normal if raan is None else orbit_normal(frame.inclination, raan)
+    return (ring(normal, mi.R0 + problem.target_altitude, 721) / KM).astype(np.float32)
 
 
 def plane_points(problem: Problem, r, beta) -> np.ndarray:
@@ -356,16 +387,14 @@ class SolveRecorder:
             strips = [plane_points(prob, np.full_like(b, r), b) for r in radii]
             rec.log("world/grid/layers", rr.LineStrips3D(strips, colors=(150, 150, 150, 40),
                                                           radii=rr.Radius.ui_points(0.3)), static=True)
-        circle = np.linspace(0, 2 * math.pi, 721)
-        orbit = plane_points(prob, np.full_like(circle, mi.R0 + mi.h_f), circle)
-        rec.log("world/target_orbit", rr.LineStrips3D([orbit],
-                                                      colors=(255, 215, 0), radii=rr.Radius.ui_points(1.5),
-                                                      labels=[f"target orbit {mi.h_f / 1e3:.0f} km"]), static=True)
+        self._log_target_orbit()
+        frame = RotatingFrame.from_problem(prob)
+        az = frame.azimuth if frame is not None else mi.azimuth
         site = plane_points(prob, [mi.R0 + mi.h0], [mi.beta0])
         rec.log("world/launch_site", rr.Points3D(site, colors=(255, 60, 60), radii=rr.Radius.ui_points(6.0),
                                                  labels=[f"launch site {math.degrees(mi.latitude):.2f} N "
                                                          f"{math.degrees(mi.longitude):.2f} E, az "
-                                                         f"{math.degrees(mi.azimuth):.1f} deg"]), static=True)
+                                                         f"{math.degrees(az):.1f} deg"]), static=True)
         rec.log("problem", rr.TextDocument(problem_markdown(prob), media_type=rr.MediaType.MARKDOWN), static=True)
         for ent, _, _, label in FLIGHT_SERIES:
             colour = LIMIT_COLOUR if ent == "drag_kN" else NETWORK_COLOUR   # drag shares a plot with thrust
@@ -386,14 +415,31 @@ class SolveRecorder:
         rec.log("summary", rr.TextDocument("# Solving...\n\nThe summary appears when the solve ends.",
                                            media_type=rr.MediaType.MARKDOWN), static=True)
 
+    def _log_target_orbit(self, tr: dict | None = None, summary: dict | None = None) -> None:
+        mi = self.problem.mission
+        text = f"target orbit {mi.h_f / 1e3:.0f} km"
+        frame = RotatingFrame.from_problem(self.problem)
+        if frame is not None:
+            text += f", i = {math.degrees(frame.inclination):.1f} deg"
+        self.rec.log("world/target_orbit", rr.LineStrips3D([target_orbit_points(self.problem, tr, summary)],
+                                                           colors=(255, 215, 0), radii=rr.Radius.ui_points(1.5),
+                                                           labels=[text]), static=True)
+
     # -- per layer
     def on_layer(self, j: int, p: np.ndarray, reached: np.ndarray, state: np.ndarray) -> None:
-        """Log layer j's reached labels (positions from state[:, S_R], state[:, S_BETA]), coloured by p."""
+        """Log layer j's reached labels (positions from state[:, S_R], state[:, S_BETA]; rotating: also
+        S_XTRACK and S_T, in ECI), coloured by p."""
         p = np.asarray(p, float)
         ok = np.flatnonzero(np.asarray(reached, bool) & np.isfinite(p))
         best = float(np.min(p[ok])) if ok.size else math.nan
         ok = ok[decimate(ok.size, self.max_points)]
-        pos = plane_points(self.problem, state[ok, S_R], state[ok, S_BETA]) if ok.size else np.zeros((0, 3), np.float32)
+        frame = RotatingFrame.from_problem(self.problem)
+        if not ok.size:
+            pos = np.zeros((0, 3), np.float32)
+        elif frame is not None:
+            pos = frame.labels_xyz(state[ok, S_R], state[ok, S_BETA], state[ok, S_XTRACK], state[ok, S_T]) / KM
+        else:
+            pos = plane_points(self.problem, state[ok, S_R], state[ok, S_BETA])
         self._send_layer(int(j), pos, colormap(p[ok]), int(np.count_nonzero(reached)), best)
 
     def _send_layer(self, j: int, pos: np.ndarray, colours: np.ndarray, n_reached: int, best: float) -> None:
@@ -414,7 +460,14 @@ class SolveRecorder:
             tr = dict(tr)   # a trajectory from an older file: the attitude from gamma + alpha
             tr["theta"], tr["theta_dot"] = attitude(tr)
         if t.size:
-            pts = plane_points(prob, prob.mission.R0 + np.asarray(tr["h"], float), tr["beta"])
+            pts = flight_points(prob, tr)
+            if is_eci_flight(tr) and "lat" in tr and "lon" in tr:
+                frame = RotatingFrame.from_problem(prob)
+                if frame is not None:
+                    rec.log("world/ground_track", rr.LineStrips3D(
+                        [frame.ground_xyz(tr["lat"], tr["lon"]) / KM], colors=(255, 200, 0),
+                        radii=rr.Radius.ui_points(2.0), labels=["ground track"]), static=True)
+                    self._log_target_orbit(tr, sol.summary)
             rec.log("world/trajectory", rr.LineStrips3D([pts], colors=NETWORK_COLOUR, radii=rr.Radius.ui_points(2.5),
                                                         labels=["network trajectory"]), static=True)
             r = prob.mission.R0 + np.asarray(tr["h"], float)
@@ -454,7 +507,7 @@ class SolveRecorder:
             if "theta" not in fl and "gamma" in fl and "alpha" in fl:
                 fl = dict(fl, theta=np.asarray(fl["gamma"], float) + np.asarray(fl["alpha"], float))
             rec.log("world/resim_flight", rr.LineStrips3D(
-                [plane_points(prob, prob.mission.R0 + np.asarray(fl["h"], float), fl["beta"])],
+                [flight_points(prob, fl)],
                 colors=RESIM_COLOUR, radii=rr.Radius.ui_points(1.0)), static=True)
             for ent, col, scale in RESIM_SERIES:
                 if col in fl:
@@ -507,10 +560,15 @@ def record_solution(sol: Solution, path: str | Path, *, max_points: int | None =
         labels = np.asarray(sol.labels, float)
         pos = np.asarray(sol.positions, float)
         n_layers = int(sol.summary.get("layers_done", labels.shape[0])) if labels.size else 0
+        t_at = path_time(sol)
         for j in range(min(n_layers, labels.shape[0])):
             p = labels[j]
-            state = np.zeros((p.shape[0], max(S_R, S_BETA) + 1))
+            state = np.zeros((p.shape[0], max(S_R, S_BETA, S_T, S_XTRACK) + 1))
             state[:, S_R], state[:, S_BETA] = pos[j, :, 0], pos[j, :, 1]
+            if pos.shape[-1] >= 4:   # (r, beta, xtrack, t): a rotating field with its label times
+                state[:, S_XTRACK], state[:, S_T] = pos[j, :, 2], pos[j, :, 3]
+            elif t_at is not None:
+                state[:, S_T] = t_at(np.where(np.isfinite(pos[j, :, 0]), pos[j, :, 0], 0.0))
             recorder.on_layer(j, p, np.isfinite(p), state)
         recorder.log_solution(sol)
     return path

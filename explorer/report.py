@@ -23,6 +23,7 @@ import numpy as np
 
 from solver.compare import method_row, run_all
 from solver.model.constants import TARGET_ALTITUDE_TOLERANCE_M as TOL_H_M
+from solver.model import rotating
 from solver.model.trajectory import pitch_rate
 from solver.network.solution import atomic_write, jsonable
 
@@ -169,6 +170,28 @@ def _draw(ax, key, ylabel, fn, title, prob, curves, lim):
     ax.grid(alpha=0.3)
 
 
+def _ground_track(prob, curves, out: Path, plt) -> Path:
+    """fig_ground_track.png: latitude against longitude of each 3-D flight (rotating problems), the site marked."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.6), dpi=110)
+    for lab, tr, _ in curves:
+        if "lat" in tr:
+            ax.plot(np.degrees(tr["lon"]), np.degrees(tr["lat"]), STYLES.get(lab, "-"), color=COLORS.get(lab),
+                    lw=1.6 if lab != "collocation" else 2.0, label=lab)
+    mi = prob.mission
+    ax.plot(math.degrees(mi.longitude), math.degrees(mi.latitude), "k^", ms=7, label="launch site")
+    ax.set_xlabel("longitude [deg E]")
+    ax.set_ylabel("latitude [deg N]")
+    ax.set_title(f"ground track to i = {math.degrees(rotating.target_inclination(mi)):.1f} deg", fontsize=10)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    p = out / "fig_ground_track.png"
+    fig.savefig(p)
+    plt.close(fig)
+    return p
+
+
 def make_figures(prob, entries: list[dict], out: Path) -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
@@ -196,6 +219,8 @@ def make_figures(prob, entries: list[dict], out: Path) -> list[Path]:
     fig.savefig(p)
     plt.close(fig)
     paths.append(p)
+    if any("lat" in tr for _, tr, _ in curves):
+        paths.append(_ground_track(prob, curves, out, plt))
     # Each method against its own continuous re-simulation.
     fig, axs = plt.subplots(len(curves), 3, figsize=(15, 3.0 * len(curves)), dpi=95, squeeze=False)
     for row, (lab, tr, fl) in zip(axs, curves):
@@ -275,6 +300,15 @@ def _notes(prob, entries, rows) -> list[str]:
     ent = {e["method"]: e for e in entries}
     notes = []
     co = ent.get("collocation", {}).get("result")
+    if co is not None and prob.model.dynamics == "rotating":
+        s = co.summary
+        notes.append(f"**Collocation reference (3-D, rotating Earth)**: IPOPT status `{co.status}` from the `{co.guess}` "
+                     f"initial guess; t_f = {co.t_f:.3f} s, stage-2 propellant margin {s['stage2_propellant_left_kg']:.1f} kg, "
+                     f"inclination {_fmt(s.get('final_inclination_deg'), '.4f')} deg, launch azimuth "
+                     f"{_fmt(s.get('launch_azimuth_deg'), '.4f')} deg (a decision variable). Every run: "
+                     + "; ".join(f"{r.guess}: {r.status}, t_f = {r.t_f:.3f} s, {r.iterations} iterations" for r in co.runs)
+                     + ". The GA and the paper mode fly planar models only (rows above).")
+        co = None
     if co is not None:
         s = co.summary
         runs = "; ".join(f"{r.guess}: {r.status}, t_f = {r.t_f:.3f} s, {r.iterations} iterations "
@@ -392,5 +426,5 @@ def run_compare(args) -> int:
     print(markdown_table(rows, next((r["wall_time_s"] for r in rows
                                      if r["method"] == "network-dynamic" and r.get("available")), None)))
     print(f"wrote {out / 'report.md'}")
-    co = next(e for e in entries if e["method"] == "collocation")["result"]
-    return 0 if co.success else 1
+    co = next(e for e in entries if e["method"] == "collocation").get("result")
+    return 0 if co is not None and co.success else 1

@@ -10,7 +10,7 @@ import traceback
 import numpy as np
 
 from .baselines.common import within_target
-from .network.modes import MODES, mode_class
+from .network.modes import MODES, mode_class, variant
 from .network.solve import solve
 
 # ---------------------------------------------------------------------------------------------
@@ -47,6 +47,8 @@ def run_all(prob, ga_population: int = 50, ga_generations: int = 100, seed: int 
     """
     from .baselines.collocation import solve_collocation
     from .baselines.ga import run_ga
+    if prob.model.dynamics == "rotating":
+        return _run_all_rotating(prob, modes, collocation_guesses, log)
     entries = [run_network(prob, m, log) for m in modes]
     t = time.perf_counter()
     ga = run_ga(prob, pop_size=ga_population, n_gen=ga_generations, seed=seed)
@@ -61,6 +63,34 @@ def run_all(prob, ga_population: int = 50, ga_generations: int = 100, seed: int 
     co = solve_collocation(prob, guesses=guesses, ga_program=ga.params(), network=flown[0] if flown else None,
                            verbose=True)
     log(f"collocation: {co.status} from the {co.guess!r} guess, t_f = {co.t_f:.3f} s, "
+        f"{co.wall_time_s:.1f} s, {co.iterations} IPOPT iterations")
+    entries.append(dict(method="collocation", kind="collocation", available=True, result=co,
+                        wall_total_s=time.perf_counter() - t))
+    return entries
+
+
+def _run_all_rotating(prob, modes, collocation_guesses, log) -> list[dict]:
+    """run_all over the rotating Earth: the network in each mode that flies 3-DOF arcs, the 3-D collocation
+    (seeded by the network); the GA and the paper mode fly planar models only, so their rows say so."""
+    from .baselines.collocation_rotating import GUESSES, solve_collocation_rotating
+    entries = []
+    for m in modes:
+        if prob.model.dynamics in variant(mode_class(m), prob.model.dynamics).dynamics:
+            entries.append(run_network(prob, m, log))
+        else:
+            entries.append(dict(method=f"network-{m}", kind="network", mode=m, available=False,
+                                error=f"the {m} mode flies planar arcs only"))
+    entries.append(dict(method="GA", kind="ga", available=False,
+                        error="the GA flies the planar eq 9 program only (not the rotating model)"))
+    flown = [e["solution"] for e in entries if e.get("available") and e["solution"].status == "optimal"]
+    guesses = tuple(g for g in collocation_guesses if g in GUESSES and (g != "network" or flown))
+    if not guesses:
+        entries.append(dict(method="collocation", kind="collocation", available=False,
+                            error="no initial guess: the network found no optimal ascent to start from"))
+        return entries
+    t = time.perf_counter()
+    co = solve_collocation_rotating(prob, network=flown[0] if flown else None, guesses=guesses, verbose=True)
+    log(f"collocation (3-D): {co.status} from the {co.guess!r} guess, t_f = {co.t_f:.3f} s, "
         f"{co.wall_time_s:.1f} s, {co.iterations} IPOPT iterations")
     entries.append(dict(method="collocation", kind="collocation", available=True, result=co,
                         wall_total_s=time.perf_counter() - t))

@@ -58,13 +58,10 @@ def test_labels_keep_the_3dof_state_exactly():
 def test_due_east_ends_optimal_or_unreachable_with_a_verdict(due_east):
     sol = due_east
     s = sol.summary
-    # Measured on SMALL: optimal (the terminal refinement meets the tolerances), margin ~150 kg.
-    assert sol.status in ("optimal", "unreachable")
+    # Measured on SMALL: optimal (the whole-ascent refinement meets the tolerances), margin ~110 kg.
+    assert sol.status == "optimal", sol.message
     for k in KEYS:
         assert k in s and s[k] is not None, k
-    if sol.status == "unreachable":
-        assert sol.verdict.get("binding") and sol.verdict.get("second_grid")
-        return
     assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
     assert s["final_V_inertial_m_s"] == pytest.approx(s["final_V_m_s"])
     # Due east the inertial speed exceeds the relative one by about the pad's 381 m/s.
@@ -144,6 +141,10 @@ def test_files_and_a_later_resimulation(tmp_path, due_east):
     js = Solution.from_json(paths["json"])
     assert js.problem.model.dynamics == "rotating" and js.status == due_east.status
     assert np.allclose(js.trajectory["V"], due_east.trajectory["V"])
+    # JSON and CSV carry the ground track and the ECI state too, with their units.
+    assert np.allclose(js.trajectory["lat"], due_east.trajectory["lat"])
+    head = paths["csv"].read_text().splitlines()[0].split(",")
+    assert "lat [rad]" in head and "lon [rad]" in head and "vz [m/s]" in head and head[0] == "t [s]"
 
 
 def test_retrograde_keeps_labels_and_never_pitches_past_vertical():
@@ -158,3 +159,29 @@ def test_retrograde_keeps_labels_and_never_pitches_past_vertical():
     assert all(lay.state.shape[0] > 0 for lay in res.layers)
     assert res.layers[6].state.shape[0] >= 10
     assert max(float(np.max(lay.state[:, S_THETA])) for lay in res.layers) <= 0.5 * math.pi + 1e-12
+
+
+def test_every_inclination_is_optimal_and_the_margin_falls_with_it():
+    # The five orbits from 35 N on the explorer's preset: each optimal within the tolerances and 0.1 deg
+    # of inclination, and the margin falls as the inclination rises (less of the ground's 381 m/s eastward
+    # helps). Measured: 112.0, 111.0, 66.3, 39.7, 17.5 kg.
+    margins = []
+    for inc in (35.0, 50.0, 70.0, 90.0, 98.0):
+        p = rotating(inc, dynamic=RotatingModel.interactive["dynamic"]).replace(options={"resimulate": False})
+        sol = solve(p, verdict=False)
+        s = sol.summary
+        assert sol.status == "optimal", (inc, sol.message)
+        assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
+        assert abs(s["inclination_error_deg"]) <= 0.1
+        margins.append(s["stage2_propellant_left_kg"])
+    assert all(a > b for a, b in zip(margins, margins[1:])), margins
+
+
+def test_the_refinement_corrects_the_whole_ascent_smoothly(due_east):
+    # The correction is REFINE_KNOTS hat functions in time over every arc after the vertical rise (here most
+    # of SMALL's 29 arcs); dynamic.refine_arcs = 0 turns it off.
+    from solver.network.modes.rotating import REFINE_KNOTS
+    info = due_east.summary["refinement"]
+    assert info["knots"] == REFINE_KNOTS and info["arcs"] > 20
+    off = rotating().replace(dynamic={**SMALL, "refine_arcs": 0}, options={"resimulate": False})
+    assert solve(off, verdict=False).summary["refinement"] == {}

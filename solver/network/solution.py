@@ -13,7 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from ..model.problem import Problem
-from ..model.trajectory import TRAJECTORY_COLUMNS, UNITS
+from ..model.trajectory import ROTATING_EXTRA_COLUMNS, ROTATING_EXTRA_UNITS, TRAJECTORY_COLUMNS, UNITS
+
+#: Every column a file may carry (a planar trajectory has the first ones only) and its unit.
+FILE_COLUMNS = TRAJECTORY_COLUMNS + ROTATING_EXTRA_COLUMNS
+FILE_UNITS = {**UNITS, **ROTATING_EXTRA_UNITS}
 
 STATUSES = ("optimal", "unreachable", "tolerance_not_met", "infeasible", "cancelled")
 
@@ -64,11 +68,12 @@ def jsonable(x, drop: tuple = ()):
 
 
 def trajectory_csv(traj: dict) -> str:
-    """A trajectory's columns (TRAJECTORY_COLUMNS order, those present) as CSV text, headers with units."""
+    """A trajectory's columns (FILE_COLUMNS order: a rotating one's ground track and ECI state after the planar
+    columns; those present) as CSV text, headers with units."""
     buf = io.StringIO()
     w = csv.writer(buf)
-    cols = [c for c in TRAJECTORY_COLUMNS if c in traj]
-    w.writerow([f"{c} [{UNITS[c]}]" for c in cols])
+    cols = [c for c in FILE_COLUMNS if c in traj]
+    w.writerow([f"{c} [{FILE_UNITS[c]}]" for c in cols])
     for row in zip(*(np.asarray(traj[c]) for c in cols)):
         w.writerow([repr(float(x)) for x in row])
     return buf.getvalue()
@@ -85,7 +90,7 @@ class Solution:
     resim: dict = field(default_factory=dict)  #: divergence summary; resim["flight"] holds the continuous flight
     labels: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))     #: p[j, i]; inf where unreached
     parent: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
-    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  #: (r m, beta rad) per label
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  #: (r m, beta rad[, xtrack rad, t s]) per label (ArcModel.position_columns)
     path: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))     #: label index per layer
     #: envelope (solver.network.envelope) of the top layer and, when no label met the tolerances, the
     #: evidence: the envelope at a second grid, the binding limits and what relaxing each does
@@ -103,8 +108,8 @@ class Solution:
     def to_json_dict(self) -> dict:
         res = {k: v for k, v in self.resim.items() if k != "flight"}
         return jsonable(dict(status=self.status, message=self.message, summary=self.summary, resim=res,
-                              trajectory={k: self.trajectory[k] for k in TRAJECTORY_COLUMNS if k in self.trajectory},
-                              units=UNITS, path=self.path, problem=self.problem.to_dict(), verdict=self.verdict))
+                              trajectory={k: self.trajectory[k] for k in FILE_COLUMNS if k in self.trajectory},
+                              units={k: FILE_UNITS[k] for k in FILE_COLUMNS if k in self.trajectory}, path=self.path, problem=self.problem.to_dict(), verdict=self.verdict))
 
     def to_json(self, path: str | Path) -> Path:
         return atomic_write(path, json.dumps(self.to_json_dict(), indent=1))

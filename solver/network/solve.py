@@ -140,7 +140,7 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
     env["inside"] = env["inside"] and j == n - 1
     env["near_target"] = env["near_target"] and j == n - 1
     evidence = dict(envelope=env)
-    labels, parent, pos = stack_field(layers, n)
+    labels, parent, pos = stack_field(layers, n, model.position_columns)
     t_total = time.perf_counter() - t0
     summary.update(mode=opt.mode, solve_time_s=t_sweep, total_time_s=t_total, arcs_evaluated=cnt["evaluated"],
                    arcs_feasible=cnt["feasible"], arcs_per_s=cnt["evaluated"] / t_sweep if t_sweep > 0 else math.nan,

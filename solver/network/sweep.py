@@ -146,16 +146,16 @@ def backtrack(layers: list, j_end: int, idx: int) -> tuple[np.ndarray, np.ndarra
     return rows, ids
 
 
-def stack_field(layers: list, n_layers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Label field p[j, i], parents and positions (r, beta) padded to (n_layers, widest layer)."""
+def stack_field(layers: list, n_layers: int, columns=(S_R, S_BETA)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Label field p[j, i], parents and positions (the state columns given: (r, beta) by default; a mode's
+    ArcModel.position_columns) padded to (n_layers, widest layer)."""
     width = max(lay.p.shape[0] for lay in layers)
     p = np.full((n_layers, width), np.inf)
     par = np.full((n_layers, width), -1, np.int64)
-    pos = np.full((n_layers, width, 2), np.nan)
+    pos = np.full((n_layers, width, len(columns)), np.nan)
     for j, lay in enumerate(layers):
         w = lay.p.shape[0]
         p[j, :w] = lay.p
         par[j, :w] = lay.parent
-        pos[j, :w, 0] = lay.state[:, S_R]
-        pos[j, :w, 1] = lay.state[:, S_BETA]
+        pos[j, :w] = lay.state[:, list(columns)]
     return p, par, pos

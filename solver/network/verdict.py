@@ -122,7 +122,8 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
     """The final Solution for a solve whose goal missed the tolerances (status tolerance_not_met or infeasible).
 
     Target inside the envelope, or next to it: the finer grid's solution if it meets the tolerances; else,
-    inside on either grid, sol with the finer grid named; outside on both, status `unreachable`. Target
+    inside on either grid, sol with the finer grid named; outside on both, the coarser grid's solution if it
+    meets the tolerances, else status `unreachable`. Target
     well outside: a second, coarser grid; outside there too, status `unreachable`. An unreachable verdict
     carries both grids' envelopes (the second in verdict["second_grid"], with its "kind") and the binding
     limits, found on the coarser grid. mode: the problem's ArcModel class (its rescaled, evidence and
@@ -148,8 +149,16 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
                    f"also on a finer grid ({grid}); refine the grid further"
                    + ("" if mode.refines(problem) else ", or turn the terminal refinement on"))
             return dataclasses.replace(sol, verdict=verdict, message=msg)
-        # Outside the envelope on this grid and on the finer one, the refinement tried on both: two
-        # resolutions agree.
+        # Outside the envelope on this grid and on the finer one, the refinement tried on both. A grid's
+        # reach is not monotone in its size (a coarser grid's labels may land where a finer one's do not), so
+        # the coarser grid is solved too, with its refinement: optimal there is the answer.
+        csol = solve_fn(coarse)
+        if csol.status == "optimal":
+            cv = dict(csol.verdict, refined_from=mode.grid_text(problem), finer_grid=verdict["finer_grid"])
+            return dataclasses.replace(csol, verdict=cv, message=f"{csol.message}; on a coarser grid "
+                                       f"({mode.grid_text(coarse)}): neither the documented grid's labels nor a finer "
+                                       f"grid's met the tolerances")
+        verdict["coarser_grid"] = dict(grid=mode.grid_text(coarse), status=csol.status, envelope=csol.verdict["envelope"])
         verdict["second_grid"] = second = dict(verdict["finer_grid"], kind="finer")
         senv = fenv
     else:

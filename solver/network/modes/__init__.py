@@ -22,10 +22,14 @@ def mode_class(name: str) -> type[ArcModel]:
         raise ProblemError("options.mode", "one of " + ", ".join(repr(m) for m in MODES), name) from None
 
 
+def variant(cls: type[ArcModel], dynamics: str) -> type[ArcModel]:
+    """The arc model of mode class cls for model.dynamics (cls itself when it has no variant for it)."""
+    return VARIANTS.get((cls.name, dynamics), cls)
+
+
 def mode_of(problem: Problem) -> type[ArcModel]:
     """The arc model a problem selects: its mode's, for its model.dynamics."""
-    cls = mode_class(problem.options.mode)
-    return VARIANTS.get((cls.name, problem.model.dynamics), cls)
+    return variant(mode_class(problem.options.mode), problem.model.dynamics)
 
 
 def choices(spec: Spec) -> tuple:
@@ -33,4 +37,4 @@ def choices(spec: Spec) -> tuple:
     return tuple(MODES) if spec.registry == "modes" else spec.choices
 
 
-__all__ = ["ArcModel", "MODES", "VARIANTS", "choices", "mode_class", "mode_of"]
+__all__ = ["ArcModel", "MODES", "VARIANTS", "choices", "mode_class", "mode_of", "variant"]

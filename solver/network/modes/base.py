@@ -9,6 +9,7 @@ import numpy as np
 from ...model.params import pack
 from ...model.problem import Problem
 from ..grid import layer_radii
+from ..layout import S_BETA, S_R
 from ..sweep import Layer
 
 
@@ -27,6 +28,8 @@ class ArcModel(abc.ABC):
     flown: ClassVar[str]                #: "alpha": alpha held between points; "attitude": theta linear between them
     diagnosable: ClassVar[bool] = False  #: a missed goal is settled by solver.network.verdict (finer grid / unreachable)
     interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves
+    #: label state columns (solver.network.layout) kept in Solution.positions: where each label is
+    position_columns: ClassVar[tuple[int, ...]] = (S_R, S_BETA)
 
     def __init__(self, problem: Problem):
         self.problem = problem

@@ -22,15 +22,15 @@ import numpy as np
 
 from ...model import rotating
 from ...model.constants import MAX_ARC_STEPS
-from ...model.params import P_LPN_X, P_LPN_Z, P_MU, P_T2
+from ...model.params import P_HOLD_END, P_LPN_X, P_LPN_Z, P_MU, P_T2
 from ...model.problem import Problem
 from ...model.rotating_eom import N_STATE
 from ...model.rotating_flight import (AttitudeControl, initial_state, resimulate_rotating, rotating_columns,
                                       rotating_figures)
 from ...model.trajectory import ROTATING_EXTRA_COLUMNS  # noqa: F401  (documents the extra columns it reports)
 from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV,
-                      C_PRUNED_QALPHA, C_PRUNED_STALL, NS, S_ALPHA, S_ALPHA_TRIM, S_CTRL, S_GAMMA, S_QALPHA, S_T,
-                      S_THETA, S_V)
+                      C_PRUNED_QALPHA, C_PRUNED_STALL, NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALPHA,
+                      S_R, S_T, S_THETA, S_V, S_XTRACK)
 from ..sweep import Layer, terminal_errors, within_tolerance
 from .dynamic import (COARSEN_STEP, REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS, REFINE_REGULARISATION,
                       DynamicModel, gamma_bins)
@@ -51,6 +51,7 @@ INCLINATION_TRIM_TOL_RAD = math.radians(0.005)   # the trim stops once the incli
 TRIM_PROBE_RAD = math.radians(0.05)              # the secant's first azimuth step
 TRIM_MAX_RAD = math.radians(2.0)                 # the trim never turns the plane further than this
 TRIM_ITERATIONS = 4                              # path flights of the secant, at most (after the probe)
+REFINE_KNOTS = 6    # hat functions in time of the terminal refinement's correction (measured: docs/MODES.md)
 TRIM_ACCEPT = 0.5                                # a trim is kept only if it at least halves the error
 
 
@@ -70,6 +71,10 @@ class RotatingModel(DynamicModel):
     name = "dynamic"
     title = "dynamic over the rotating Earth: every arc integrates the 3-DOF model (flyable, ours)"
     dynamics = ("rotating",)
+    # (r, beta, the angle out of the launch plane, t): enough to place a label in ECI (kernels_rotating.decode)
+    position_columns = (S_R, S_BETA, S_XTRACK, S_T)
+    # A 3-D arc costs some 6x a planar one: the explorer's preset is smaller than the planar mode's.
+    interactive = {"dynamic": dict(layers=30, gamma_bins=64, n_controls=7, max_labels=150, dt_max=1.0, dt_max_high=4.0)}
 
     @classmethod
     def describe(cls, problem: Problem) -> str:
@@ -198,26 +203,46 @@ class RotatingModel(DynamicModel):
         return np.array(rows) if rows else np.zeros((0, NS))
 
     def refine(self, states: np.ndarray):
-        """The planar mode's terminal refinement (DynamicModel.refine) with the 3-DOF arcs."""
-        d, mi = self.problem.dynamic, self.problem.mission
+        """Terminal refinement over the rotating Earth: a smooth correction of the whole ascent's commands.
+
+        The 3-DOF top labels arrive still climbing a few degrees (the sweep's rate-limited attitude turns late),
+        and the last few arcs cannot bend the path that far without leaving the tolerances in speed. So every
+        arc from the end of the vertical rise to the last one that starts before stage-2 burnout gets
+        alpha_k + sum_i c_i phi_i(t_k): REFINE_KNOTS hat functions phi_i evenly spaced in time, c fitted by
+        bounded least squares (the planar refinement's residual: terminal errors in tolerance units and a
+        small pull towards c = 0), alpha clipped to +-alpha_max. A coast after burnout keeps its commands.
+        dynamic.refine_arcs = 0 turns it off. Returns (states, info) or None.
+        """
+        mi = self.problem.mission
         n = states.shape[0]
+        if self.problem.dynamic.refine_arcs <= 0 or n < 2:
+            return None
         burning = np.flatnonzero(states[:-1, S_T] < self.P[P_T2])
-        last = int(burning[-1]) + 1 if burning.size else n - 1
-        N = min(d.refine_arcs, last)
+        last = int(burning[-1]) + 1 if burning.size else n - 1   # the last arc that starts before burnout
+        free = np.flatnonzero(states[:last, S_T] >= self.P[P_HOLD_END])
+        j0 = int(free[0]) if free.size else last - 1             # the label the corrected arcs start from
+        N = last - j0
         if N <= 0:
             return None
-        j0 = last - N
+        base = states[j0 + 1:last + 1, S_ALPHA].copy()
         coast = states[last + 1:, S_ALPHA].copy()
         tol_v, tol_g = self.problem.tolerances
         span = self.problem.constraints.alpha_max
-        x0 = np.clip(states[j0 + 1:last + 1, S_ALPHA].copy(), -span, span)
+        t = states[j0:last, S_T]   # each arc's start time
+        tau = (t - t[0]) / max(t[-1] - t[0], 1e-9)
+        k = min(REFINE_KNOTS, N)
+        basis = (np.maximum(0.0, 1.0 - np.abs(tau[:, None] - np.linspace(0.0, 1.0, k)[None, :]) * (k - 1))
+                 if k > 1 else np.ones((N, 1)))
 
-        def fly(x):
-            return self.fly_commands(states[j0], np.concatenate([x, coast]), j0)
+        def commands(c):
+            return np.clip(base + basis @ c, -span, span)
 
-        def resid(x):
-            rows = fly(x)
-            reg = REFINE_REGULARISATION * (x - x0) / span
+        def fly(c):
+            return self.fly_commands(states[j0], np.concatenate([commands(c), coast]), j0)
+
+        def resid(c):
+            rows = fly(c)
+            reg = REFINE_REGULARISATION * c / span
             if rows is None:
                 return np.concatenate([[1e3, 1e3], reg])
             e = rows[-1]
@@ -228,15 +253,19 @@ class RotatingModel(DynamicModel):
                 raise StopIteration
 
         from scipy.optimize import least_squares
-        fit = least_squares(resid, x0, bounds=(-span, span), diff_step=1e-3, xtol=1e-6, ftol=1e-6,
+        fit = least_squares(resid, np.zeros(k), bounds=(-2 * span, 2 * span), diff_step=1e-3, xtol=1e-6, ftol=1e-6,
                             max_nfev=REFINE_MAX_EVALUATIONS, callback=good_enough)
         rows = fly(fit.x)
         if rows is None:
             return None
         out = states.copy()
         out[j0 + 1:] = rows
-        return out, dict(arcs=int(N), max_change_deg=float(np.degrees(np.max(np.abs(fit.x - x0)))),
+        return out, dict(arcs=int(N), knots=int(k), max_change_deg=float(np.degrees(np.max(np.abs(commands(fit.x) - base)))),
                          path_flights=int(fit.nfev))
+
+    def polish(self, states: np.ndarray):
+        """The planar margin polish flies planar arcs: not over the rotating Earth (yet)."""
+        return None
 
     # -------------------------------------------------------------- the inclination: azimuth trim
     def inclination_error(self, row: np.ndarray) -> float:

@@ -116,8 +116,9 @@ def build_cases():
     model = DynamicModel(prob)   # fly_arc's P and fast tables, as the sweep passes them
     mi = prob.mission
     launch = (mi.t0, mi.initial_speed, mi.gamma0, prob.vehicle.liftoff_mass, model.radii[0], mi.beta0, mi.gamma0)
-    # Start states on a real path: the 30-layer default network's solution, at its layer landings.
-    coarse = prob.replace(dynamic={"layers": 30, "gamma_bins": 64, "n_controls": 7})
+    # Start states on a real path: the 30-layer default network's solution, at its layer landings (unpolished:
+    # the tolerances below were measured on its path).
+    coarse = prob.replace(dynamic={"layers": 30, "gamma_bins": 64, "n_controls": 7, "polish_knots": 0})
     sol = solve(coarse.replace(options={"resimulate": False}))
     tr, radii = sol.trajectory, DynamicModel.layer_radii(coarse)
 

@@ -261,6 +261,7 @@ class DynamicSettings:
     max_labels: int = 400               #: labels a layer, at most: past that its bins widen until they fit
     vertical_rise: bool = False         #: hold the attitude (alpha = 0) until the alpha program's t0
     refine_arcs: int = 10               #: if no top label meets the tolerances, refine the last arcs' alpha (0: off)
+    polish_knots: int = 8               #: margin polish: smooth alpha corrections (hat functions in time) (0: off)
 
     def __post_init__(self):
         validate(self, "dynamic")

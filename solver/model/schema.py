@@ -281,6 +281,9 @@ SPECS: tuple[Spec, ...] = (
        "hold the attitude (alpha = 0) until alpha_program.vertical_time, for tower clearance"),
     _i("dynamic.refine_arcs", "dynamic", "refine_arcs", 0, 10000, "refined arcs",
        "if no top label meets the tolerances, refine the last arcs' alpha (0: off)"),
+    _i("dynamic.polish_knots", "dynamic", "polish_knots", 0, 1000, "margin polish knots",
+       "after an optimal solve, correct the whole ascent's alpha smoothly (this many hat functions in time) for the "
+       "largest margin ending exactly on the orbit (0: off)"),
     # [options]
     _c("options.mode", "options", "mode", (), "arc model", "dynamic: flyable arcs (ours); paper: the method as published",
        registry="modes"),

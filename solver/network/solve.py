@@ -110,7 +110,11 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
             which = "its" if idx == goal else f"the {_ordinal(near.index(idx) + 1)} closest top label's"
             msg = (f"the network's closest top label missed the terminal tolerances; refining the commanded alpha "
                    f"of {which} last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
-    wp = model.waypoints(states)
+    polished = model.polish(states) if status == "optimal" and hasattr(model, "polish") else None
+    if polished is not None:
+        msg += (f"; the margin polish (the whole ascent's alpha corrected smoothly, ending at V_f on h_f) gained "
+                f"{polished[1]['gain_kg']:.1f} kg")
+    wp = polished[0] if polished is not None else model.waypoints(states)
     traj = build_trajectory(problem, wp)
     summary = terminal_figures(problem, traj, model.P)
     if status == "tolerance_not_met":
@@ -128,7 +132,8 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
                    arcs_feasible=cnt["feasible"], arcs_per_s=cnt["evaluated"] / t_sweep if t_sweep > 0 else math.nan,
                    labels_reached=int(np.isfinite(labels).sum()), layers_done=len(layers), goal_layer=j,
                    goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]),
-                   refined=refined is not None, refinement=refined[1] if refined is not None else {})
+                   refined=refined is not None, refinement=refined[1] if refined is not None else {},
+                   polished=polished is not None, polish=polished[1] if polished is not None else {})
     sol = Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
                    labels=labels, parent=parent, positions=pos, path=ids, verdict=evidence)
     if verdict and model.diagnosable and status in ("tolerance_not_met", "infeasible"):

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from ...model.constants import MAX_ARC_STEPS
-from ...model.params import P_M_BURNOUT2, P_T1, P_T2
+from ...model.params import P_HOLD_END, P_M_BURNOUT2, P_T1, P_T2
 from ...model.physics import fast_atmosphere
 from ...model.problem import Problem
 from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_QALPHA,
@@ -25,7 +25,7 @@ from .base import ArcModel
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
                               REC_BETA, REC_GAMMA, REC_M, REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs,
-                              fly_arc)
+                              fly_arc, fly_to_speed)
 SPEED_RANGE_PER_V_F = 1.6   # speed bins cover 0 .. this times the orbital speed V_f
 COARSEN_STEP = 1.5          # a crowded layer's bins widen by this factor at a time
 # A grid coarser than this tells little about reachability (the verdict's second grid stops here).
@@ -34,6 +34,12 @@ TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
 REFINE_GOOD_ENOUGH = 0.5      # stop refining once both terminal errors are within this fraction of their tolerance
+POLISH_MAX_ITERATIONS = 25    # SLSQP iterations of the margin polish at most (measured: docs/MODES.md)
+POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients
+POLISH_ALTITUDE_TOL_M = 1.0    # m: a polished end farther than this from the target altitude is not kept
+POLISH_GAMMA_FRACTION = 0.01  # ... nor one off in gamma by more than this fraction of the tolerance
+POLISH_TAIL_POINTS = 4096     # points recorded on the polished flight's last segment, at most
+POLISH_RESTORE_EVALUATIONS = 20  # least-squares evaluations that bring SLSQP's last point onto the end conditions
 
 
 def control_set(problem: Problem) -> np.ndarray:
@@ -88,8 +94,8 @@ class DynamicModel(ArcModel):
 
     @classmethod
     def evidence(cls, problem: Problem) -> Problem:
-        """No re-simulation and no terminal refinement: the envelope is what the evidence needs."""
-        return super().evidence(problem).replace(dynamic=dict(refine_arcs=0))
+        """No re-simulation, terminal refinement or margin polish: the envelope is what the evidence needs."""
+        return super().evidence(problem).replace(dynamic=dict(refine_arcs=0, polish_knots=0))
 
     @classmethod
     def refines(cls, problem: Problem) -> bool:
@@ -297,10 +303,105 @@ class DynamicModel(ArcModel):
                     path_flights=int(evals))
         return out, info
 
-    def waypoints(self, states: np.ndarray) -> dict:
+    def polish(self, states: np.ndarray):
+        """Margin polish of an optimal path: the largest stage-2 propellant margin, ending exactly on the orbit.
+
+        The top layer is met tangentially (gamma_f = 0 at h_f), where the arrival time is ill-conditioned in the
+        commands. So the polished flight ends instead at the speed event V = V_f: the arcs land on layers
+        1..n-2 as before and the last command is flown in time until V = V_f (kernels_dynamic.fly_to_speed).
+        Every arc after the vertical rise gets alpha_k + sum_i c_i phi_i(t_k), `dynamic.polish_knots` hat
+        functions phi_i evenly spaced in time; SLSQP minimises the end time (the margin is the stage-2 mass flow
+        times the time left) subject to h = h_f and gamma = gamma_f there, alpha clipped to +-alpha_max. Kept
+        only if it ends within POLISH_ALTITUDE_TOL_M of h_f and POLISH_GAMMA_FRACTION of the gamma tolerance,
+        and gains margin. Returns (waypoints, info) or None.
+        """
+        d, mi = self.problem.dynamic, self.problem.mission
+        k = d.polish_knots
+        n = states.shape[0]
+        free = np.flatnonzero(states[:-1, S_T] >= self.P[P_HOLD_END])
+        if k <= 0 or free.size < 2:
+            return None
+        span = self.problem.constraints.alpha_max
+        base = states[1:, S_ALPHA].copy()
+        t = states[free, S_T]
+        tau = (t - t[0]) / max(t[-1] - t[0], 1e-9)
+        basis = np.zeros((n - 1, k))
+        basis[free] = (np.maximum(0.0, 1.0 - np.abs(tau[:, None] - np.linspace(0.0, 1.0, k)[None, :]) * (k - 1))
+                       if k > 1 else 1.0)
+        start = np.ascontiguousarray(states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA, S_THETA]])
+        radii = np.ascontiguousarray(self.radii[1:])
+        no_rec = np.zeros((0, N_REC))
+        r_top, tol_g = self.radii[-1], self.problem.tolerances[1]
+        memo = {}
+        best = [states[-1, S_T], None]   # the earliest end among the acceptable flights tried (SLSQP's last
+                                         # iterate need not be one)
+
+        def acceptable(status, end):
+            return (status == ARC_LANDED and abs(end[4] - r_top) <= POLISH_ALTITUDE_TOL_M
+                    and abs(end[2] - mi.gamma_f) <= POLISH_GAMMA_FRACTION * tol_g)
+
+        def commands(c):
+            return np.clip(base + basis @ c, -span, span)
+
+        def flight(c):
+            key = c.tobytes()
+            if key not in memo:
+                memo.clear()
+                memo[key] = out = fly_to_speed(start, commands(c), radii, mi.v_f, self.P, *self.arc_tables, no_rec)
+                if acceptable(out[0], out[1]) and out[1][0] < best[0]:
+                    best[:] = [out[1][0], c.copy()]
+            return memo[key]
+
+        def end_time(c):
+            status, end, _ = flight(c)
+            return end[0] if status == ARC_LANDED else self.P[P_T2] + 100.0
+
+        def misses(c):   # h - h_f per km and gamma - gamma_f per tolerance at the end
+            status, end, _ = flight(c)
+            if status != ARC_LANDED:
+                return np.array([-10.0, -10.0])
+            return np.array([(end[4] - r_top) / 1e3, (end[2] - mi.gamma_f) / tol_g])
+
+        from scipy.optimize import minimize
+        fit = minimize(end_time, np.zeros(k), method="SLSQP", bounds=[(-span, span)] * k,
+                       constraints=[dict(type="eq", fun=misses)],
+                       options=dict(maxiter=POLISH_MAX_ITERATIONS, ftol=1e-6, eps=POLISH_FD_STEP))
+        if not acceptable(*flight(fit.x)[:2]):
+            # SLSQP stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there (each
+            # flight it tries that meets them is a candidate).
+            from scipy.optimize import least_squares
+            least_squares(lambda c: misses(c) * np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION]),
+                          fit.x, diff_step=POLISH_FD_STEP, max_nfev=POLISH_RESTORE_EVALUATIONS,
+                          bounds=(-span, span))
+        if best[1] is None:
+            return None
+        cmd = commands(best[1])
+        rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
+        status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)
+        gain = end[3] - states[-1, S_M]
+        if not acceptable(status, end) or gain <= 0.0 or not 0 < n_tail <= rec.shape[0]:
+            return None
+        # The layers' part replayed as any path (its label rows flown again), then the last segment.
+        rows = [states[0]]
+        s = states[0]
+        for j in range(1, n - 1):
+            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], s[S_THETA], cmd[j - 1], self.radii[j],
+                          self.P, *self.arc_tables, no_rec)
+            s = np.zeros_like(states[0])
+            s[:6], s[S_THETA], s[S_ALPHA], s[S_CTRL] = res[FA_STATE], res[FA_THETA], cmd[j - 1], CTRL_CONTINUOUS
+            rows.append(s)
+        wp = self.waypoints(np.array(rows), tail=(rec[:n_tail], cmd[-1]))
+        info = dict(knots=int(k), gain_kg=float(gain), iterations=int(fit.nit), path_flights=int(fit.nfev),
+                    converged=bool(fit.success), end_altitude_error_m=float(end[4] - r_top),
+                    end_gamma_error_deg=float(np.degrees(end[2] - mi.gamma_f)),
+                    max_change_deg=float(np.degrees(np.max(np.abs(cmd - base)))))
+        return wp, info
+
+    def waypoints(self, states: np.ndarray, tail=None) -> dict:
         """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself.
 
-        The attitude theta is linear in time between consecutive points; alpha there is theta - gamma.
+        The attitude theta is linear in time between consecutive points; alpha there is theta - gamma. tail:
+        (REC rows, command) of a last segment flown on from the last state (the margin polish's).
         """
         first = np.zeros((1, N_REC))
         first[0, REC_T:REC_BETA + 1] = states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA]]
@@ -319,6 +420,9 @@ class DynamicModel(ArcModel):
                 raise RuntimeError(f"replay of arc {k} did not land where the sweep did")
             rows.append(rec[:n].copy())
             cmd.append(np.full(n, ac))
+        if tail is not None and tail[0].shape[0]:
+            rows.append(tail[0])
+            cmd.append(np.full(tail[0].shape[0], tail[1]))
         R = np.concatenate(rows)
         # alpha_cmd[k] is the command over the step from point k to k + 1.
         ac_all = np.concatenate([np.concatenate(cmd) if cmd else np.zeros(0), [cmd[-1][-1] if cmd else 0.0]])

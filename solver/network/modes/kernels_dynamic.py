@@ -32,6 +32,8 @@ CTRL_CONTINUOUS = -2  # S_CTRL of a refined arc: its commanded alpha is S_ALPHA,
 LAND_TOL_M = 1e-3     # m, |r - r_next| accepted as landed
 TRACK_FRACTION = 0.995  # the attitude aims the commanded alpha this far inside the alpha / q*alpha limit
 LIMIT_SLACK = 1e-3    # relative excess over the limit an RK4 evaluation may show before the arc is pruned
+SPEED_EVENT_TOL_M_S = 1e-3   # the margin polish's flight ends this close to V_f
+SPEED_EVENT_ITERATIONS = 6
 
 # Fields of fly_arc's result tuple.
 (FA_STATUS, FA_T, FA_V, FA_GAMMA, FA_M, FA_R, FA_BETA, FA_THETA, FA_QA_MAX, FA_ALPHA0, FA_STEPS, FA_SAT_UP,
@@ -238,3 +240,77 @@ def fly_path(start, commands, radii, P, fa, aa, am, acl, acd):
         if res[FA_QA_MAX] > qa:
             qa = res[FA_QA_MAX]
     return ARC_LANDED, commands.shape[0], s, qa
+
+
+@njit(**NUMBA_OPTS)
+def fly_to_speed(start, commands, radii, v_target, P, fa, aa, am, acl, acd, rec):
+    """Fly arcs k = 0..N-2 under commands[k] from start (t, V, gamma, m, r, beta, theta) up to radii[k], then the
+    last command in time until V = v_target (the margin polish's end: the speed event, not a layer).
+
+    The last segment takes steps of at most dt_max_high (dt_max below high_altitude), cut at t2, and ends
+    interpolated linearly inside the step that crosses v_target. An arc reaching v_target early ends there.
+    rec: (M, N_REC) or (0, N_REC), the last segment's points. Returns (status, end state as in start, points
+    recorded); status ARC_LANDED, an arc's failure, or ARC_TOO_LONG when burnout comes first.
+    """
+    s = start.copy()
+    nrec = rec.shape[0]
+    no_rec = np.zeros((0, N_REC))
+    n_arcs = commands.shape[0]
+    for k in range(n_arcs - 1):
+        res = fly_arc(s[0], s[1], s[2], s[3], s[4], s[5], s[6], commands[k], radii[k], P, fa, aa, am, acl, acd,
+                      no_rec)
+        if res[FA_STATUS] != ARC_LANDED:
+            return res[FA_STATUS], s, 0
+        s[0], s[1], s[2], s[3], s[4], s[5], s[6] = res[1], res[2], res[3], res[4], res[5], res[6], res[7]
+        if s[1] >= v_target:
+            return ARC_LANDED, s, 0
+    t, V, g, m, r, b, th = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
+    ac = commands[n_arcs - 1]
+    t2 = P[P_T2]
+    w = 0.0
+    n = 0
+    for it in range(MAX_ARC_STEPS):
+        dtmax = P[P_DTMAX_HIGH] if r - P[P_R0] > P[P_H_HIGH] else P[P_DTMAX]
+        dt = min(dtmax, t2 - t)
+        if dt <= 1e-9:
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6] = t, V, g, m, r, b, th
+            return ARC_TOO_LONG, s, n
+        drop = t < P[P_T1] < t + dt
+        if drop:
+            dt = P[P_T1] - t
+        st = stage_at(t + 0.5 * dt, P)
+        V1, g1, m1, r1, b1, th1, w, worst, a_s, q_s, up, down = attitude_step(V, g, m, r, b, th, ac, dt, False, w, st,
+                                                                             P, fa, aa, am, acl, acd)
+        if worst > 1.0 + LIMIT_SLACK:
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6] = t, V, g, m, r, b, th
+            return ARC_LIMIT, s, n
+        hit = V1 >= v_target
+        if hit:
+            # The step that reaches v_target, shortened (re-flown, so the end is an RK4 point, not an
+            # interpolation) by a few secant steps on its length.
+            lo, v_lo, hi, v_hi = 0.0, V, dt, V1
+            d = dt
+            for _ in range(SPEED_EVENT_ITERATIONS):
+                d = lo + (v_target - v_lo) * (hi - lo) / (v_hi - v_lo)
+                V1, g1, m1, r1, b1, th1, w, worst, a_s, q_s, up, down = attitude_step(
+                    V, g, m, r, b, th, ac, d, False, w, st, P, fa, aa, am, acl, acd)
+                if abs(V1 - v_target) <= SPEED_EVENT_TOL_M_S:
+                    break
+                if V1 < v_target:
+                    lo, v_lo = d, V1
+                else:
+                    hi, v_hi = d, V1
+            dt = d
+        t, V, g, m, r, b, th = t + dt, V1, g1, m1, r1, b1, th1
+        if drop and not hit:
+            t = P[P_T1]
+            m -= P[P_DROP1]
+        if n < nrec:
+            rec[n, REC_T], rec[n, REC_V], rec[n, REC_GAMMA], rec[n, REC_M] = t, V, g, m
+            rec[n, REC_R], rec[n, REC_BETA], rec[n, REC_THETA] = r, b, th
+        n += 1
+        if hit:
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6] = t, V, g, m, r, b, th
+            return ARC_LANDED, s, n
+    s[0], s[1], s[2], s[3], s[4], s[5], s[6] = t, V, g, m, r, b, th
+    return ARC_TOO_LONG, s, n

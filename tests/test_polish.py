@@ -1,0 +1,63 @@
+"""The dynamic mode's margin polish (DynamicModel.polish): after an optimal solve, a smooth correction of the
+whole ascent's alpha that ends exactly on the orbit (V = V_f at h_f, gamma = gamma_f) with more propellant left.
+
+Family member 08 (alpha_max 30 deg) is the case that needs it: the network alone keeps 136.4 kg of the
+collocation optimum's 174.8 kg (78 %); polished, 171.0 kg (97.8 %), measured on the documented grid.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solver import load_problem, solve
+from solver.network.modes.dynamic import DynamicModel
+
+MEMBER_08 = Path(__file__).resolve().parent.parent / "assets" / "vehicles" / "family" / "08_alpha_max_30deg.toml"
+
+
+@pytest.fixture(scope="module")
+def pair():
+    p = load_problem(MEMBER_08)
+    return solve(p), solve(p.replace(dynamic={"polish_knots": 0}))
+
+
+def test_the_polish_gains_margin_and_ends_on_the_orbit(pair):
+    sol, plain = pair
+    s, info = sol.summary, sol.summary["polish"]
+    assert sol.status == "optimal" and plain.status == "optimal"
+    assert s["polished"] and not plain.summary["polished"] and plain.summary["polish"] == {}
+    gain = s["stage2_propellant_left_kg"] - plain.summary["stage2_propellant_left_kg"]
+    assert gain == pytest.approx(info["gain_kg"], abs=1e-6) and gain > 20.0
+    # The end is the speed event, on the target altitude with the target flight-path angle.
+    mi = sol.problem.mission
+    assert abs(sol.trajectory["V"][-1] - mi.v_f) <= 1e-2
+    assert abs(s["final_altitude_m"] - sol.problem.target_altitude) <= 1.0
+    assert abs(s["dgamma_deg"]) <= 1e-3
+    assert "margin polish" in sol.message
+
+
+def test_the_polished_flight_keeps_the_limits_and_re_flies(pair):
+    sol, plain = pair
+    s, c = sol.summary, sol.problem.constraints
+    assert s["max_pitch_rate_deg_s"] <= math.degrees(c.pitch_rate_max) * (1 + 1e-6)
+    assert s["max_q_alpha"] <= c.q_alpha_max * (1 + 2e-3)
+    assert np.all(np.abs(sol.trajectory["alpha"]) <= c.alpha_max * (1 + 2e-3))
+    # The re-simulation (solve_ivp under the same attitude history) lands where the polished flight ends.
+    assert sol.resim["status"] == "ok"
+    assert abs(sol.resim["final_dV_m_s"]) < 0.05 and abs(sol.resim["final_dh_m"]) < 1.0
+    assert np.all(np.diff(sol.trajectory["t"]) > 0)
+
+
+def test_the_polish_is_off_in_evidence_solves_and_never_loses_margin():
+    p = load_problem(MEMBER_08)
+    assert DynamicModel.evidence(p).dynamic.polish_knots == 0
+    # On the explorer's grid, default problem: kept only with a gain, so never below the unpolished margin.
+    from solver import default_problem
+    q = default_problem(dynamic=DynamicModel.interactive["dynamic"], options={"resimulate": False})
+    a, b = solve(q), solve(q.replace(dynamic={"polish_knots": 0}))
+    assert a.status == b.status == "optimal"
+    assert a.summary["stage2_propellant_left_kg"] >= b.summary["stage2_propellant_left_kg"]
+    assert a.summary["polished"] == (a.summary["stage2_propellant_left_kg"] > b.summary["stage2_propellant_left_kg"])

@@ -192,12 +192,18 @@ def test_dragging_an_alpha_program_slider_reflies_the_eq9_program(browser, dyn_a
         prog = app.program
         assert prog is not prog0 and app.last_solution.problem.alpha_program.alpha_max == pytest.approx(
             math.radians(app.controls.fields["alpha_program.alpha_max"].handle.value))
-        want = f"{prog['figures']['dgamma_deg']:.2f} deg"
-        assert want != before
-        page.wait_for_function(
-            "want => [...document.querySelectorAll('tr')].some(r => r.innerText.includes('eq 9 program: gamma error')"
-            " && r.innerText.includes(want))", arg=want, polling=100, timeout=30_000)
-        assert summary_cell(page, "eq 9 program: V error") == \
-            f"{prog['figures']['dV_m_s']:.1f} m/s ({100 * prog['figures']['dV_rel']:.2f} %)"
+        assert f"{prog['figures']['dgamma_deg']:.2f} deg" != before
+        # The page shows the program flight the app holds now (a trailing drag event may have flown one more:
+        # compare against the app's current flight, both cells from the same reading).
+        t_end = time.monotonic() + 30
+        while True:
+            prog = app.program
+            want = (f"{prog['figures']['dgamma_deg']:.2f} deg",
+                    f"{prog['figures']['dV_m_s']:.1f} m/s ({100 * prog['figures']['dV_rel']:.2f} %)")
+            got = (summary_cell(page, "eq 9 program: gamma error"), summary_cell(page, "eq 9 program: V error"))
+            if got == want:
+                break
+            assert time.monotonic() < t_end, f"summary shows {got}, the app's program flight {want}"
+            time.sleep(0.1)
     finally:
         page.close()

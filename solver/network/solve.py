@@ -110,7 +110,7 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
             which = "its" if idx == goal else f"the {_ordinal(near.index(idx) + 1)} closest top label's"
             msg = (f"the network's closest top label missed the terminal tolerances; refining the commanded alpha "
                    f"of {which} last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
-    polished = model.polish(states) if status == "optimal" and hasattr(model, "polish") else None
+    polished = model.polish(states) if status == "optimal" else None
     if polished is not None:
         msg += (f"; the margin polish (the whole ascent's alpha corrected smoothly, ending at V_f on h_f) gained "
                 f"{polished[1]['gain_kg']:.1f} kg")

@@ -108,3 +108,7 @@ class ArcModel(abc.ABC):
     def refine(self, states: np.ndarray):
         """A terminal refinement of a path that missed the tolerances: (states, info) or None (none here)."""
         return None
+
+    def polish(self, states: np.ndarray):
+        """A margin polish of an optimal path: (waypoints, info) or None (none here)."""
+        return None

@@ -22,6 +22,7 @@ from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUN
                       S_V)
 from ..sweep import Layer
 from .base import ArcModel
+from .polish import POLISH_TAIL_POINTS, best_commands, hat_basis, polish_info
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
                               REC_BETA, REC_GAMMA, REC_M, REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs,
@@ -34,12 +35,6 @@ TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
 REFINE_GOOD_ENOUGH = 0.5      # stop refining once both terminal errors are within this fraction of their tolerance
-POLISH_MAX_ITERATIONS = 25    # SLSQP iterations of the margin polish at most (measured: docs/MODES.md)
-POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients
-POLISH_ALTITUDE_TOL_M = 1.0    # m: a polished end farther than this from the target altitude is not kept
-POLISH_GAMMA_FRACTION = 0.01  # ... nor one off in gamma by more than this fraction of the tolerance
-POLISH_TAIL_POINTS = 4096     # points recorded on the polished flight's last segment, at most
-POLISH_RESTORE_EVALUATIONS = 20  # least-squares evaluations that bring SLSQP's last point onto the end conditions
 
 
 def control_set(problem: Problem) -> np.ndarray:
@@ -304,82 +299,37 @@ class DynamicModel(ArcModel):
         return out, info
 
     def polish(self, states: np.ndarray):
-        """Margin polish of an optimal path: the largest stage-2 propellant margin, ending exactly on the orbit.
+        """Margin polish of an optimal path (solver.network.modes.polish): the largest stage-2 propellant margin,
+        ending exactly on the orbit.
 
         The top layer is met tangentially (gamma_f = 0 at h_f), where the arrival time is ill-conditioned in the
         commands. So the polished flight ends instead at the speed event V = V_f: the arcs land on layers
         1..n-2 as before and the last command is flown in time until V = V_f (kernels_dynamic.fly_to_speed).
-        Every arc after the vertical rise gets alpha_k + sum_i c_i phi_i(t_k), `dynamic.polish_knots` hat
-        functions phi_i evenly spaced in time; SLSQP minimises the end time (the margin is the stage-2 mass flow
-        times the time left) subject to h = h_f and gamma = gamma_f there, alpha clipped to +-alpha_max. Kept
-        only if it ends within POLISH_ALTITUDE_TOL_M of h_f and POLISH_GAMMA_FRACTION of the gamma tolerance,
-        and gains margin. Returns (waypoints, info) or None.
+        Returns (waypoints, info) or None (off, nothing gained, or no acceptable end found).
         """
-        d, mi = self.problem.dynamic, self.problem.mission
-        k = d.polish_knots
+        mi = self.problem.mission
         n = states.shape[0]
-        free = np.flatnonzero(states[:-1, S_T] >= self.P[P_HOLD_END])
-        if k <= 0 or free.size < 2:
+        basis = hat_basis(states[:-1, S_T], self.P[P_HOLD_END], self.problem.dynamic.polish_knots)
+        if basis is None:
             return None
-        span = self.problem.constraints.alpha_max
-        base = states[1:, S_ALPHA].copy()
-        t = states[free, S_T]
-        tau = (t - t[0]) / max(t[-1] - t[0], 1e-9)
-        basis = np.zeros((n - 1, k))
-        basis[free] = (np.maximum(0.0, 1.0 - np.abs(tau[:, None] - np.linspace(0.0, 1.0, k)[None, :]) * (k - 1))
-                       if k > 1 else 1.0)
         start = np.ascontiguousarray(states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA, S_THETA]])
         radii = np.ascontiguousarray(self.radii[1:])
         no_rec = np.zeros((0, N_REC))
-        r_top, tol_g = self.radii[-1], self.problem.tolerances[1]
-        memo = {}
-        best = [states[-1, S_T], None]   # the earliest end among the acceptable flights tried (SLSQP's last
-                                         # iterate need not be one)
 
-        def acceptable(status, end):
-            return (status == ARC_LANDED and abs(end[4] - r_top) <= POLISH_ALTITUDE_TOL_M
-                    and abs(end[2] - mi.gamma_f) <= POLISH_GAMMA_FRACTION * tol_g)
+        def end_of(cmd):
+            status, end, _ = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, no_rec)
+            return (end[0], end[4], end[2]) if status == ARC_LANDED else None
 
-        def commands(c):
-            return np.clip(base + basis @ c, -span, span)
-
-        def flight(c):
-            key = c.tobytes()
-            if key not in memo:
-                memo.clear()
-                memo[key] = out = fly_to_speed(start, commands(c), radii, mi.v_f, self.P, *self.arc_tables, no_rec)
-                if acceptable(out[0], out[1]) and out[1][0] < best[0]:
-                    best[:] = [out[1][0], c.copy()]
-            return memo[key]
-
-        def end_time(c):
-            status, end, _ = flight(c)
-            return end[0] if status == ARC_LANDED else self.P[P_T2] + 100.0
-
-        def misses(c):   # h - h_f per km and gamma - gamma_f per tolerance at the end
-            status, end, _ = flight(c)
-            if status != ARC_LANDED:
-                return np.array([-10.0, -10.0])
-            return np.array([(end[4] - r_top) / 1e3, (end[2] - mi.gamma_f) / tol_g])
-
-        from scipy.optimize import minimize
-        fit = minimize(end_time, np.zeros(k), method="SLSQP", bounds=[(-span, span)] * k,
-                       constraints=[dict(type="eq", fun=misses)],
-                       options=dict(maxiter=POLISH_MAX_ITERATIONS, ftol=1e-6, eps=POLISH_FD_STEP))
-        if not acceptable(*flight(fit.x)[:2]):
-            # SLSQP stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there (each
-            # flight it tries that meets them is a candidate).
-            from scipy.optimize import least_squares
-            least_squares(lambda c: misses(c) * np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION]),
-                          fit.x, diff_step=POLISH_FD_STEP, max_nfev=POLISH_RESTORE_EVALUATIONS,
-                          bounds=(-span, span))
-        if best[1] is None:
+        base = states[1:, S_ALPHA].copy()
+        found = best_commands(base, basis, self.problem.constraints.alpha_max, end_of, self.radii[-1], mi.gamma_f,
+                              self.problem.tolerances[1], states[-1, S_T])
+        if found is None:
             return None
-        cmd = commands(best[1])
+        cmd, fit = found
         rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
         status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)
         gain = end[3] - states[-1, S_M]
-        if not acceptable(status, end) or gain <= 0.0 or not 0 < n_tail <= rec.shape[0]:
+        if status != ARC_LANDED or gain <= 0.0 or not 0 < n_tail <= rec.shape[0]:
             return None
         # The layers' part replayed as any path (its label rows flown again), then the last segment.
         rows = [states[0]]
@@ -391,11 +341,7 @@ class DynamicModel(ArcModel):
             s[:6], s[S_THETA], s[S_ALPHA], s[S_CTRL] = res[FA_STATE], res[FA_THETA], cmd[j - 1], CTRL_CONTINUOUS
             rows.append(s)
         wp = self.waypoints(np.array(rows), tail=(rec[:n_tail], cmd[-1]))
-        info = dict(knots=int(k), gain_kg=float(gain), iterations=int(fit.nit), path_flights=int(fit.nfev),
-                    converged=bool(fit.success), end_altitude_error_m=float(end[4] - r_top),
-                    end_gamma_error_deg=float(np.degrees(end[2] - mi.gamma_f)),
-                    max_change_deg=float(np.degrees(np.max(np.abs(cmd - base)))))
-        return wp, info
+        return wp, polish_info(fit, basis.shape[1], gain, end[4] - self.radii[-1], end[2] - mi.gamma_f, cmd - base)
 
     def waypoints(self, states: np.ndarray, tail=None) -> dict:
         """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself.

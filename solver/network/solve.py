@@ -123,7 +123,11 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
         if trim.get("azimuth_trim_deg"):
             msg += (f"; launch azimuth trimmed by {trim['azimuth_trim_deg']:+.3f} deg (inclination error "
                     f"{trim['initial_error_deg']:+.3f} -> {trim['final_error_deg']:+.4f} deg)")
-    wp = model.waypoints(states)
+    polished = model.polish(states) if status == "optimal" else None
+    if polished is not None:
+        msg += (f"; the margin polish (the whole ascent's alpha corrected smoothly, ending at V_f on h_f) gained "
+                f"{polished[1]['gain_kg']:.1f} kg")
+    wp = polished[0] if polished is not None else model.waypoints(states)
     traj = model.trajectory(wp) if hasattr(model, "trajectory") else build_trajectory(problem, wp)
     summary = terminal_figures(problem, traj, model.P)
     if hasattr(model, "figures"):
@@ -146,7 +150,8 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
                    arcs_feasible=cnt["feasible"], arcs_per_s=cnt["evaluated"] / t_sweep if t_sweep > 0 else math.nan,
                    labels_reached=int(np.isfinite(labels).sum()), layers_done=len(layers), goal_layer=j,
                    goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]),
-                   refined=refined is not None, refinement=refined[1] if refined is not None else {})
+                   refined=refined is not None, refinement=refined[1] if refined is not None else {},
+                   polished=polished is not None, polish=polished[1] if polished is not None else {})
     sol = Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
                    labels=labels, parent=parent, positions=pos, path=ids, verdict=evidence)
     if verdict and model.diagnosable and status in ("tolerance_not_met", "infeasible"):

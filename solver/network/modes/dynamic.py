@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from ...model.constants import MAX_ARC_STEPS
-from ...model.params import P_M_BURNOUT2, P_T1, P_T2
+from ...model.params import P_HOLD_END, P_M_BURNOUT2, P_T1, P_T2
 from ...model.physics import fast_atmosphere
 from ...model.problem import Problem
 from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_QALPHA,
@@ -22,10 +22,11 @@ from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUN
                       S_V)
 from ..sweep import Layer
 from .base import ArcModel
+from .polish import POLISH_TAIL_POINTS, best_commands, hat_basis, polish_info
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
                               REC_BETA, REC_GAMMA, REC_M, REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs,
-                              fly_arc)
+                              fly_arc, fly_to_speed)
 SPEED_RANGE_PER_V_F = 1.6   # speed bins cover 0 .. this times the orbital speed V_f
 COARSEN_STEP = 1.5          # a crowded layer's bins widen by this factor at a time
 # A grid coarser than this tells little about reachability (the verdict's second grid stops here).
@@ -88,8 +89,8 @@ class DynamicModel(ArcModel):
 
     @classmethod
     def evidence(cls, problem: Problem) -> Problem:
-        """No re-simulation and no terminal refinement: the envelope is what the evidence needs."""
-        return super().evidence(problem).replace(dynamic=dict(refine_arcs=0))
+        """No re-simulation, terminal refinement or margin polish: the envelope is what the evidence needs."""
+        return super().evidence(problem).replace(dynamic=dict(refine_arcs=0, polish_knots=0))
 
     @classmethod
     def refines(cls, problem: Problem) -> bool:
@@ -297,10 +298,56 @@ class DynamicModel(ArcModel):
                     path_flights=int(evals))
         return out, info
 
-    def waypoints(self, states: np.ndarray) -> dict:
+    def polish(self, states: np.ndarray):
+        """Margin polish of an optimal path (solver.network.modes.polish): the largest stage-2 propellant margin,
+        ending exactly on the orbit.
+
+        The top layer is met tangentially (gamma_f = 0 at h_f), where the arrival time is ill-conditioned in the
+        commands. So the polished flight ends instead at the speed event V = V_f: the arcs land on layers
+        1..n-2 as before and the last command is flown in time until V = V_f (kernels_dynamic.fly_to_speed).
+        Returns (waypoints, info) or None (off, nothing gained, or no acceptable end found).
+        """
+        mi = self.problem.mission
+        n = states.shape[0]
+        basis = hat_basis(states[:-1, S_T], self.P[P_HOLD_END], self.problem.dynamic.polish_knots)
+        if basis is None:
+            return None
+        start = np.ascontiguousarray(states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA, S_THETA]])
+        radii = np.ascontiguousarray(self.radii[1:])
+        no_rec = np.zeros((0, N_REC))
+
+        def end_of(cmd):
+            status, end, _ = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, no_rec)
+            return (end[0], end[4], end[2]) if status == ARC_LANDED else None
+
+        base = states[1:, S_ALPHA].copy()
+        found = best_commands(base, basis, self.problem.constraints.alpha_max, end_of, self.radii[-1], mi.gamma_f,
+                              self.problem.tolerances[1], states[-1, S_T])
+        if found is None:
+            return None
+        cmd, fit = found
+        rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
+        status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)
+        gain = end[3] - states[-1, S_M]
+        if status != ARC_LANDED or gain <= 0.0 or not 0 < n_tail <= rec.shape[0]:
+            return None
+        # The layers' part replayed as any path (its label rows flown again), then the last segment.
+        rows = [states[0]]
+        s = states[0]
+        for j in range(1, n - 1):
+            res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], s[S_THETA], cmd[j - 1], self.radii[j],
+                          self.P, *self.arc_tables, no_rec)
+            s = np.zeros_like(states[0])
+            s[:6], s[S_THETA], s[S_ALPHA], s[S_CTRL] = res[FA_STATE], res[FA_THETA], cmd[j - 1], CTRL_CONTINUOUS
+            rows.append(s)
+        wp = self.waypoints(np.array(rows), tail=(rec[:n_tail], cmd[-1]))
+        return wp, polish_info(fit, basis.shape[1], gain, end[4] - self.radii[-1], end[2] - mi.gamma_f, cmd - base)
+
+    def waypoints(self, states: np.ndarray, tail=None) -> dict:
         """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself.
 
-        The attitude theta is linear in time between consecutive points; alpha there is theta - gamma.
+        The attitude theta is linear in time between consecutive points; alpha there is theta - gamma. tail:
+        (REC rows, command) of a last segment flown on from the last state (the margin polish's).
         """
         first = np.zeros((1, N_REC))
         first[0, REC_T:REC_BETA + 1] = states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA]]
@@ -319,6 +366,9 @@ class DynamicModel(ArcModel):
                 raise RuntimeError(f"replay of arc {k} did not land where the sweep did")
             rows.append(rec[:n].copy())
             cmd.append(np.full(n, ac))
+        if tail is not None and tail[0].shape[0]:
+            rows.append(tail[0])
+            cmd.append(np.full(tail[0].shape[0], tail[1]))
         R = np.concatenate(rows)
         # alpha_cmd[k] is the command over the step from point k to k + 1.
         ac_all = np.concatenate([np.concatenate(cmd) if cmd else np.zeros(0), [cmd[-1][-1] if cmd else 0.0]])

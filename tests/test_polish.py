@@ -34,8 +34,9 @@ def test_the_polish_gains_margin_and_ends_on_the_orbit(pair):
     # The end is the speed event, on the target altitude with the target flight-path angle.
     mi = sol.problem.mission
     assert abs(sol.trajectory["V"][-1] - mi.v_f) <= 1e-2
-    assert abs(s["final_altitude_m"] - sol.problem.target_altitude) <= 1.0
-    assert abs(s["dgamma_deg"]) <= 1e-3
+    from solver.network.modes.polish import POLISH_ALTITUDE_TOL_M, POLISH_GAMMA_FRACTION
+    assert abs(s["final_altitude_m"] - sol.problem.target_altitude) <= POLISH_ALTITUDE_TOL_M
+    assert abs(s["dgamma_deg"]) <= POLISH_GAMMA_FRACTION * math.degrees(sol.problem.tolerances[1])
     assert "margin polish" in sol.message
 
 

@@ -31,7 +31,7 @@ from ...model.rotating_eom import (CTL_THETA, D_ALPHA, D_ALPHA_TOTAL, D_Q, D_SID
 from ..layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_HEADING, S_M, S_QALPHA, S_R, S_T, S_THETA,
                       S_V, S_XTRACK)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG, ARC_DUPLICATE,
-                              LAND_TOL_M, LIMIT_SLACK, TRACK_FRACTION)
+                              LAND_TOL_M, LIMIT_SLACK, SPEED_EVENT_ITERATIONS, SPEED_EVENT_TOL_M_S, TRACK_FRACTION)
 
 ARC_BACKWARD = 6      # landed flying backwards in the launch plane (gamma_p beyond BACKWARD_GAMMA_P): another orbit
 BACKWARD_GAMMA_P = 0.5 * math.pi + 5.0 * math.pi / 180.0   # rad; near-vertical flight may lean back a little
@@ -374,3 +374,92 @@ def relative_motion(states, P, geo, out):
         vr = math.sqrt(wx * wx + wy * wy + wz * wz)
         out[k, 0] = vr
         out[k, 1] = math.asin(min(1.0, max(-1.0, (wx * y[0] + wy * y[1] + wz * y[2]) / (R * vr)))) if vr > 0 else 0.5 * math.pi
+
+
+@njit(**NUMBA_OPTS)
+def _speed(y):
+    return math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
+
+
+@njit(**NUMBA_OPTS)
+def fly_to_speed_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, yout, rec):
+    """kernels_dynamic.fly_to_speed over the rotating Earth: arcs k = 0..N-2 to |r| = radii[k] (fly_arc_rot),
+    then the last command in time until the inertial speed is v_target (the margin polish's end).
+
+    The end state (r, v, m) goes to yout. rec: (M, N_RREC) or (0, N_RREC), the last segment's points. Returns
+    (status, t, theta, points recorded).
+    """
+    y = yout
+    for i in range(N_STATE):
+        y[i] = y0[i]
+    t, th = t0, th0
+    no_rec = np.zeros((0, N_RREC))
+    ytmp = np.empty(N_STATE)
+    n_arcs = commands.shape[0]
+    for k in range(n_arcs - 1):
+        res = fly_arc_rot(t, y, th, commands[k], radii[k], P, fa, aa, am, acl, acd, ytmp, no_rec)
+        if res[FR_STATUS] != ARC_LANDED:
+            return res[FR_STATUS], t, th, 0
+        for i in range(N_STATE):
+            y[i] = ytmp[i]
+        t, th = res[FR_T], res[FR_THETA]
+        if _speed(y) >= v_target:
+            return ARC_LANDED, t, th, 0
+    k1, k2, k3, k4 = np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE)
+    yt, ys = np.empty(N_STATE), np.empty(N_STATE)
+    diag = np.empty(N_DIAG)
+    ac = commands[n_arcs - 1]
+    t1, t2 = P[P_T1], P[P_T2]
+    w = 0.0
+    n = 0
+    nrec = rec.shape[0]
+    for it in range(MAX_ARC_STEPS):
+        R = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+        dt = min(P[P_DTMAX_HIGH] if R - P[P_R0] > P[P_H_HIGH] else P[P_DTMAX], t2 - t)
+        if dt <= 1e-9:
+            return ARC_TOO_LONG, t, th, n
+        drop = t < t1 < t + dt
+        if drop:
+            dt = t1 - t
+        st = stage_at(t + 0.5 * dt, P)
+        for i in range(N_STATE):
+            ys[i] = y[i]
+        v0 = _speed(y)
+        th1, w1, worst, a_s, q_s, up, down = rot_step(t, y, th, ac, dt, False, w, st, P, fa, aa, am, acl, acd,
+                                                      k1, k2, k3, k4, yt, diag)
+        if worst > 1.0 + LIMIT_SLACK:
+            return ARC_LIMIT, t, th, n
+        v1 = _speed(y)
+        hit = v1 >= v_target
+        if hit:
+            # The step that reaches v_target, shortened (re-flown from its start) by a few secant steps.
+            lo, v_lo, hi, v_hi = 0.0, v0, dt, v1
+            d = dt
+            for _ in range(SPEED_EVENT_ITERATIONS):
+                d = lo + (v_target - v_lo) * (hi - lo) / (v_hi - v_lo)
+                for i in range(N_STATE):
+                    y[i] = ys[i]
+                th1, w1, worst, a_s, q_s, up, down = rot_step(t, y, th, ac, d, False, w, st, P, fa, aa, am, acl,
+                                                              acd, k1, k2, k3, k4, yt, diag)
+                v1 = _speed(y)
+                if abs(v1 - v_target) <= SPEED_EVENT_TOL_M_S:
+                    break
+                if v1 < v_target:
+                    lo, v_lo = d, v1
+                else:
+                    hi, v_hi = d, v1
+            dt = d
+        t += dt
+        th, w = th1, w1
+        if drop and not hit:
+            t = t1
+            y[6] -= P[P_DROP1]
+        if n < nrec:
+            rec[n, RR_T] = t
+            for i in range(N_STATE):
+                rec[n, RR_Y + i] = y[i]
+            rec[n, RR_THETA] = th
+        n += 1
+        if hit:
+            return ARC_LANDED, t, th, n
+    return ARC_TOO_LONG, t, th, n

@@ -11,12 +11,14 @@ from typing import Callable
 
 import numpy as np
 
-POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most (measured: docs/MODES.md)
+POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs/MODES.md)
+POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
 POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients
 POLISH_ALTITUDE_TOL_M = 1.0   # m: a polished end farther than this from the target altitude is not kept
 POLISH_GAMMA_FRACTION = 0.01  # ... nor one off in gamma by more than this fraction of the tolerance
-POLISH_RESTORE_EVALUATIONS = 20  # least-squares evaluations that bring SLSQP's last point onto the end conditions
+POLISH_RESTORE_EVALUATIONS = 60  # least-squares evaluations that bring SLSQP's last point onto the end conditions
 POLISH_TAIL_POINTS = 4096     # points recorded on the polished flight's last segment, at most
+LIVE_FRACTION = 0.99          # of alpha_max: inside the kernels' aim (TRACK_FRACTION = 0.995 of the limit)
 
 
 def hat_basis(t_start: np.ndarray, t_hold: float, k: int) -> np.ndarray | None:
@@ -33,8 +35,19 @@ def hat_basis(t_start: np.ndarray, t_hold: float, k: int) -> np.ndarray | None:
     return basis
 
 
+def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
+    """The commands moved just inside the alpha the arcs fly at most (kernels_dynamic.TRACK_FRACTION of
+    alpha_max): beyond it a small change flies the same arc, and the polish's finite differences see no
+    gradient there (measured: three of eight knots dead on the rotating explorer preset at 50 deg, where the
+    polish then kept nothing). The rotating model starts from them; the planar one from its commands as
+    they are (measured on the family: from these, member 12 kept 91.9 % of the collocation margin instead of
+    97.2 %, 00 and 02 gained 0.2 and 2.3 kg)."""
+    lim = LIVE_FRACTION * alpha_max
+    return np.clip(commands, -lim, lim)
+
+
 def best_commands(base: np.ndarray, basis: np.ndarray, span: float, end_of: Callable, r_top: float,
-                  gamma_f: float, tol_g: float, t_ref: float):
+                  gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS):
     """(commands, SLSQP result) of the earliest acceptable end found, or None.
 
     end_of(commands) -> None (the flight failed) or (t_end, r_end, gamma_end). Acceptable: within
@@ -71,7 +84,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, end_of: Call
 
     fit = minimize(end_time, np.zeros(k), method="SLSQP", bounds=[(-span, span)] * k,
                    constraints=[dict(type="eq", fun=misses)],
-                   options=dict(maxiter=POLISH_MAX_ITERATIONS, ftol=1e-6, eps=POLISH_FD_STEP))
+                   options=dict(maxiter=max_iterations, ftol=1e-6, eps=POLISH_FD_STEP))
     end = flight(fit.x)
     if end is None or not acceptable(end):
         # SLSQP stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.

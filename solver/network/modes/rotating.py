@@ -30,15 +30,16 @@ from ...model.rotating_flight import (AttitudeControl, initial_state, resimulate
 from ...model.trajectory import ROTATING_EXTRA_COLUMNS  # noqa: F401  (documents the extra columns it reports)
 from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV,
                       C_PRUNED_QALPHA, C_PRUNED_STALL, NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALPHA,
-                      S_R, S_T, S_THETA, S_V, S_XTRACK)
+                      S_M, S_R, S_T, S_THETA, S_V, S_XTRACK)
 from ..sweep import Layer, terminal_errors, within_tolerance
 from .dynamic import (COARSEN_STEP, REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS, REFINE_REGULARISATION,
                       DynamicModel, gamma_bins)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS)
 from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_GEO, N_RREC, RR_T,
-                               RR_THETA, RR_Y, decode, encode, fly_arc_rot, plane_gamma, relative_motion,
-                               rotating_arcs)
+                               RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, plane_gamma,
+                               relative_motion, rotating_arcs)
+from .polish import POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, best_commands, hat_basis, live_commands, polish_info
 
 #: How labels are binned (measured: docs/MODES.md): "plane" by (gamma_b, V inertial), gamma_b the in-plane
 #: flight-path angle of v_rel + f omega_E z x r with f = min(1, |v_rel| / BIN_BLEND_M_S) (kernels_rotating.
@@ -264,8 +265,48 @@ class RotatingModel(DynamicModel):
                          path_flights=int(fit.nfev))
 
     def polish(self, states: np.ndarray):
-        """The planar margin polish flies planar arcs: not over the rotating Earth (yet)."""
-        return None
+        """The margin polish (solver.network.modes.polish) with the 3-DOF arcs: the commands after the vertical rise
+        corrected smoothly, the flight ending at the inertial speed V_f (kernels_rotating.fly_to_speed_rot) with
+        h = h_f and the inertial gamma = gamma_f there, on the launch plane flown (after the azimuth trim).
+        Kept only if it gains margin and keeps the inclination within the trim's tolerance of the unpolished
+        path's error. Returns (waypoints, info) or None."""
+        mi = self.problem.mission
+        basis = hat_basis(states[:-1, S_T], self.P[P_HOLD_END], self.problem.dynamic.polish_knots)
+        if basis is None:
+            return None
+        t0, th0 = float(states[0, S_T]), float(states[0, S_THETA])
+        y0 = self.decode_state(states[0])
+        radii = np.ascontiguousarray(self.radii[1:])
+        no_rec = np.zeros((0, N_RREC))
+        y = np.empty(N_STATE)
+
+        def end_of(cmd):
+            status, t, _, _ = fly_to_speed_rot(t0, y0, th0, cmd, radii, mi.v_f, self.P, *self.arc_tables, y, no_rec)
+            if status != ARC_LANDED:
+                return None
+            R = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
+            return t, R, math.asin(float(np.dot(y[:3], y[3:6])) / (R * math.sqrt(float(np.dot(y[3:6], y[3:6])))))
+
+        base = live_commands(states[1:, S_ALPHA], self.problem.constraints.alpha_max)
+        found = best_commands(base, basis, self.problem.constraints.alpha_max, end_of, self.radii[-1], mi.gamma_f,
+                              self.problem.tolerances[1], states[-1, S_T], POLISH_MAX_ITERATIONS_3D)
+        if found is None:
+            return None
+        cmd, fit = found
+        rec = np.zeros((POLISH_TAIL_POINTS, N_RREC))
+        status, t_end, _, n_tail = fly_to_speed_rot(t0, y0, th0, cmd, radii, mi.v_f, self.P, *self.arc_tables, y, rec)
+        gain = y[6] - states[-1, S_M]
+        if status != ARC_LANDED or gain <= 0.0 or not 0 < n_tail <= rec.shape[0]:
+            return None
+        end_row = self.encode_state(t_end, y)
+        if abs(self.inclination_error(end_row)) > abs(self.inclination_error(states[-1])) + INCLINATION_TRIM_TOL_RAD:
+            return None
+        rows = self.fly_commands(states[0], cmd[:-1], 0)
+        if rows is None:
+            return None
+        wp = self.waypoints(np.vstack([states[:1], rows]), tail=(rec[:n_tail], cmd[-1]))
+        R = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
+        return wp, polish_info(fit, basis.shape[1], gain, R - self.radii[-1], end_row[S_GAMMA] - mi.gamma_f, cmd - base)
 
     # -------------------------------------------------------------- the inclination: azimuth trim
     def inclination_error(self, row: np.ndarray) -> float:
@@ -338,9 +379,10 @@ class RotatingModel(DynamicModel):
         return rows, info
 
     # -------------------------------------------------------------- the trajectory
-    def waypoints(self, states: np.ndarray) -> dict:
+    def waypoints(self, states: np.ndarray, tail=None) -> dict:
         """Replay the path's arcs step by step (the same integrator): t, the ECI state Y (N, 7), theta and the
-        commanded alpha of each step."""
+        commanded alpha of each step. tail: (RR rows, command) of a last segment flown on from the last state
+        (the margin polish's)."""
         ts, Ys, ths, cmd = [np.array([states[0, S_T]])], [self.decode_state(states[0])[None]], [states[:1, S_THETA]], []
         rec = np.zeros((MAX_ARC_STEPS, N_RREC))
         for k in range(1, states.shape[0]):
@@ -352,6 +394,12 @@ class RotatingModel(DynamicModel):
             Ys.append(rec[:n, RR_Y:RR_Y + N_STATE].copy())
             ths.append(rec[:n, RR_THETA].copy())
             cmd.append(np.full(n, ac))
+        if tail is not None and tail[0].shape[0]:
+            r = tail[0]
+            ts.append(r[:, RR_T].copy())
+            Ys.append(r[:, RR_Y:RR_Y + N_STATE].copy())
+            ths.append(r[:, RR_THETA].copy())
+            cmd.append(np.full(r.shape[0], tail[1]))
         ac_all = np.concatenate([np.concatenate(cmd) if cmd else np.zeros(0), [cmd[-1][-1] if cmd else 0.0]])
         return dict(t=np.concatenate(ts), Y=np.concatenate(Ys), theta=np.concatenate(ths), alpha_cmd=ac_all)
 

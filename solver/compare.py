@@ -83,7 +83,10 @@ def _run_all_rotating(prob, modes, collocation_guesses, log) -> list[dict]:
     entries.append(dict(method="GA", kind="ga", available=False,
                         error="the GA flies the planar eq 9 program only (not the rotating model)"))
     flown = [e["solution"] for e in entries if e.get("available") and e["solution"].status == "optimal"]
-    guesses = tuple(g for g in collocation_guesses if g in GUESSES and (g != "network" or flown))
+    # The network's answer when there is one (the eq 9 program flown forward converges to the same optimum, at
+    # the cost of a second chain); else the program.
+    guesses = ("network",) if flown and "network" in collocation_guesses else tuple(
+        g for g in collocation_guesses if g in GUESSES and g != "network")
     if not guesses:
         entries.append(dict(method="collocation", kind="collocation", available=False,
                             error="no initial guess: the network found no optimal ascent to start from"))

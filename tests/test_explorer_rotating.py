@@ -186,7 +186,8 @@ def test_scene_draws_the_rotating_flight(app):
     n /= np.linalg.norm(n)
     assert math.degrees(math.acos(n[2])) == pytest.approx(sol.summary["target_inclination_deg"], abs=1e-3)
     assert math.degrees(math.atan2(n[0], -n[1])) % 360 == pytest.approx(sol.summary["final_raan_deg"], abs=1e-3)
-    assert abs(unit(xyz[-1]) @ n) < math.radians(0.1)   # the flight ends in the ring's plane
+    if sol.status == "optimal":   # trimmed to the inclination: the flight ends in the ring's plane
+        assert abs(unit(xyz[-1]) @ n) < math.radians(0.1), (sol.summary["inclination_error_deg"], sol.message)
     assert "target orbit" in sc.orbit_label.text and sc.orbit_label.visible
     # The label field: every reached label (below the budget), from the streamed rows (exact ECI positions).
     f = sc.field
@@ -201,16 +202,16 @@ def test_scene_draws_the_rotating_flight(app):
 
 
 def test_label_field_from_a_solution_is_close_to_the_streamed_one(app):
-    """Solution.positions holds (r, beta) only: from_solution places the labels at the path's time, in the
-    launch plane; within a few hundred km of the exact (streamed) positions at 1x."""
+    """A rotating Solution's positions hold (r, beta, xtrack, t) (RotatingModel.position_columns): from_solution
+    places its labels where the streamed field did (float32 display positions)."""
     sol = wait_solved(app)
+    assert sol.positions.shape[-1] == 4
     exact = app.scene.field
-    approx = LabelField.from_solution(sol)
-    assert approx.rotating and approx.approximate and approx.shown == exact.shown
-    a, e = approx.xyz(app.scene.plane, 1.0), exact.xyz(app.scene.plane, 1.0)
-    # The same labels in the same order (layer by layer): the arrival-time spread moves them at most ~omega dt R.
+    rebuilt = LabelField.from_solution(sol)
+    assert rebuilt.rotating and not rebuilt.approximate and rebuilt.shown == exact.shown
+    a, e = rebuilt.xyz(app.scene.plane, 1.0), exact.xyz(app.scene.plane, 1.0)
     d = np.linalg.norm(a.astype(float) - e.astype(float), axis=1)
-    assert np.median(d) < 100e3 and d.max() < 400e3
+    assert d.max() < 10.0   # m
 
 
 def test_summary_rows_and_orbit_note(app):

@@ -97,8 +97,10 @@ class CollocationResult:
 # ---------------------------------------------------------------------------------------------
 # The smooth model
 
-def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
-    """CasADi functions of the smooth model: f(x_scaled, alpha, stage) -> dx/dt scaled, and q(x_scaled)."""
+def casadi_tables(problem: Problem, aero_interp: str = AERO_SMOOTH):
+    """CasADi interpolants of the smooth model and their check against the exact one (model_check): a dict of
+    log_rho(h), log_p(h), a_sound(h) (cubic B-splines, rho scaled by data.density_scale) and C_L, C_D(alpha,
+    Mach) (aero_interp: AERO_SMOOTH or AERO_EXACT, the table extended to MACH_TOP), and the check's dict."""
     import casadi as ca
 
     P, tab = pack(problem)
@@ -119,7 +121,16 @@ def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
     grid = [np.asarray(ae.alpha, float), mach]
     f_cl = ca.interpolant("C_L", aero_interp, grid, cl.ravel(order="F"))
     f_cd = ca.interpolant("C_D", aero_interp, grid, cd.ravel(order="F"))
+    check = _model_check(P, tab, f_lrho, f_lp, f_a, f_cl, f_cd)
+    return dict(log_rho=f_lrho, log_p=f_lp, a_sound=f_a, C_L=f_cl, C_D=f_cd), check
 
+
+def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
+    """CasADi functions of the smooth model: f(x_scaled, alpha, stage) -> dx/dt scaled, and q(x_scaled)."""
+    import casadi as ca
+
+    tabs, check = casadi_tables(problem, aero_interp)
+    f_lrho, f_lp, f_a, f_cl, f_cd = (tabs[k] for k in ("log_rho", "log_p", "a_sound", "C_L", "C_D"))
     v, mi = problem.vehicle, problem.mission
     s1, s2 = v.stages
     S, mu, R0 = v.reference_area, mi.mu, mi.R0
@@ -144,7 +155,6 @@ def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
         dx = ca.vertcat(dV, dg, -md, V * ca.sin(gam), V * ca.cos(gam) / r) / SCALE
         funcs[stage] = ca.Function(f"f{stage}", [xs, u], [dx])
     fq = ca.Function("q", [xs], [q])
-    check = _model_check(P, tab, f_lrho, f_lp, f_a, f_cl, f_cd)
     return funcs, fq, check
 
 
@@ -321,6 +331,20 @@ class _NLP:
 # ---------------------------------------------------------------------------------------------
 # Initial guesses
 
+def track_attitude(edges, target, theta0: float, rate_max: float, hold=None):
+    """(rate per interval (n,), theta at the edges (n + 1,)): theta starts at theta0 and chases target (at the
+    edges) knot to knot within |rate| <= rate_max, linear inside an interval; rate 0 where hold (n,) is set."""
+    n = len(edges) - 1
+    rate = np.empty(n)
+    th_k = np.empty(n + 1)
+    th_k[0] = theta0
+    for k in range(n):
+        dt = edges[k + 1] - edges[k]
+        rate[k] = 0.0 if hold is not None and hold[k] else np.clip((target[k + 1] - th_k[k]) / dt, -rate_max, rate_max)
+        th_k[k + 1] = th_k[k] + rate[k] * dt
+    return rate, th_k
+
+
 def _guess_from_flight(nlp: _NLP, t_fl, y_fl, alpha_fl, tf: float, theta_fl=None) -> dict:
     """Interpolate a forward flight (t, y rows V gamma m r beta, alpha; optionally theta) onto the mesh.
 
@@ -361,13 +385,7 @@ def _guess_from_flight(nlp: _NLP, t_fl, y_fl, alpha_fl, tf: float, theta_fl=None
             # Rate-limited tracking of the flight's attitude, knot to knot; theta linear inside an interval.
             edges = np.append(t[starts], t[-1])
             target = np.interp(np.append(tq[starts], tq[-1]), tt, th)
-            rate = np.empty(n)
-            th_k = np.empty(n + 1)
-            th_k[0] = theta0
-            for k in range(n):
-                dt = edges[k + 1] - edges[k]
-                rate[k] = np.clip((target[k + 1] - th_k[k]) / dt, -nlp.rate_max, nlp.rate_max)
-                th_k[k + 1] = th_k[k] + rate[k] * dt
+            rate, th_k = track_attitude(edges, target, theta0, nlp.rate_max)
             k_of = np.minimum(np.arange(t.size) // (DEGREE + 1), n - 1)
             Xi = np.vstack([Xi, th_k[k_of] + rate[k_of] * (t - edges[k_of])])
             theta0 = th_k[-1]

@@ -161,6 +161,19 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
         verdict["coarser_grid"] = dict(grid=mode.grid_text(coarse), status=csol.status, envelope=csol.verdict["envelope"])
         verdict["second_grid"] = second = dict(verdict["finer_grid"], kind="finer")
         senv = fenv
+    elif mode.layers(coarse) >= mode.layers(problem):
+        # The grid solved has the coarsest layers already (an explorer preset): the second grid is a finer one, solved
+        # in full. A coarse grid's "outside" is weak evidence (measured: the rotating preset called 67.5 and
+        # 74.5 deg unreachable, which the documented 3-D grid reaches).
+        fine = mode.rescaled(problem, **FINE)
+        fsol = solve_fn(fine)
+        if fsol.status == "optimal":
+            fv = dict(fsol.verdict, refined_from=mode.grid_text(problem))
+            return dataclasses.replace(fsol, verdict=fv, message=f"{fsol.message}; on a finer grid "
+                                       f"({mode.grid_text(fine)}): the target lay outside this coarse grid's labels")
+        senv = fsol.verdict["envelope"]
+        verdict["second_grid"] = second = dict(grid=mode.grid_text(fine), status=fsol.status, envelope=senv,
+                                               kind="finer")
     else:
         csol = solve_fn(mode.evidence(coarse))
         senv = csol.verdict["envelope"]
@@ -172,8 +185,10 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
             return dataclasses.replace(sol, verdict=verdict, message=msg)
     gaps = [e.get("speed_gap_m_s") for e in (env, senv)]
     too_fast = next((g < 0 for g in gaps if g is not None and math.isfinite(g)), False)
-    # Next to the target already (on the coarse grid, or on the grids solved): only inside counts.
-    lenient = second["kind"] == "coarser" and not senv.get("near_target")
+    # Next to the target already (on the coarse grid, or on the grids solved): only inside counts. The coarse
+    # grid is the one solved when it had the coarsest layers already.
+    coarse_env = senv if second["kind"] == "coarser" else env if mode.layers(coarse) >= mode.layers(problem) else None
+    lenient = coarse_env is not None and not coarse_env.get("near_target")
     rows = binding_limits(coarse, solve_fn, mode, too_fast=too_fast, lenient=lenient)
     verdict["diagnosis"] = rows
     verdict["binding"] = binding_text(rows)

@@ -85,7 +85,8 @@ def run_network(path: Path, repeats: int) -> tuple[dict, object]:
     prob = load_problem(path)
     times, sol = timed(lambda: solve(prob), repeats)
     s = sol.summary
-    row = dict(status=sol.status, message=sol.message, refined=bool(s.get("refined")),
+    row = dict(status=sol.status, message=sol.message, refined=bool(s.get("refined")), polished=bool(s.get("polished")),
+               polish_gain_kg=_num((s.get("polish") or {}).get("gain_kg")),
                margin_kg=_num(s["stage2_propellant_left_kg"]), dV_pct=_num(100 * abs(s["dV_rel"])),
                dgamma_deg=_num(abs(s["dgamma_deg"])), t_f=_num(s["final_time_s"]),
                max_q_alpha=_num(s["max_q_alpha"]), max_pitch_rate_deg_s=_num(s.get("max_pitch_rate_deg_s")),
@@ -173,7 +174,8 @@ def table(rows: dict[str, dict], collocation: bool) -> str:
     out = [head, "|" + "---|" * (head.replace("\\|", "").count("|") - 1)]
     for name, r in rows.items():
         n = r["network"]
-        line = (f"| {name} | {n['status']}{' (refined)' if n['refined'] else ''} | {_f(n['margin_kg'], '.1f')} "
+        how = ", ".join(w for w, on in (("refined", n.get("refined")), ("polished", n.get("polished"))) if on)
+        line = (f"| {name} | {n['status']}{f' ({how})' if how else ''} | {_f(n['margin_kg'], '.1f')} "
                 f"| {_f(n['dV_pct'], '.3f')} | {_f(n['dgamma_deg'], '.3f')} | {_f(n['max_pitch_rate_deg_s'], '.2f')} "
                 f"| {n['solve_s']:.2f} |")
         if collocation:

@@ -91,7 +91,7 @@ def markdown(rows: list) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grids", default="explorer,documented", help="explorer and/or documented (comma-separated)")
+    ap.add_argument("--grids", default="documented,explorer", help="documented and/or explorer (comma-separated)")
     ap.add_argument("--inclinations", default=",".join(f"{i:g}" for i in INCLINATIONS))
     ap.add_argument("--pass", dest="orbit_pass", default="ascending", choices=("ascending", "descending"))
     ap.add_argument("--repeats", type=int, default=3, help="solve calls per case; the median wall time is reported")
@@ -104,13 +104,23 @@ def main(argv=None) -> int:
     rows = []
     for grid in a.grids.split(","):
         for inc in (float(x) for x in a.inclinations.split(",")):
-            row = case(inc, a.orbit_pass, grid, a.repeats, a.collocation)
+            # The collocation optimum does not depend on the network's grid (its guess): solved once per inclination,
+            # on the documented grid's network answer, and shared by both rows.
+            row = case(inc, a.orbit_pass, grid, a.repeats, a.collocation and grid == "documented")
             rows.append(row)
             print(f"{grid:10s} i={inc:5.1f}  {row['status']:17s} margin {row['stage2_propellant_left_kg']:7.1f} kg  "
                   f"dV {100 * row['dV_rel']:+.3f} %  dgamma {row['dgamma_deg']:+.3f} deg  "
                   f"inc err {row['inclination_error_deg']:+.4f} (resim {row['resim_inclination_error_deg']:+.4f}) deg  "
                   f"Az {row['launch_azimuth_deg']:.3f} (trim {row['azimuth_trim_deg']:+.3f})  "
                   f"sweep {row['solve_time_s']:.2f} s  wall {row['wall_s']:.2f} s", flush=True)
+    for r in rows:
+        twin = next((q for q in rows if q["grid"] == "documented" and q["inclination_deg"] == r["inclination_deg"]
+                     and q.get("collocation")), None)
+        if twin is not None and "collocation" not in r:
+            r["collocation"] = dict(twin["collocation"], from_grid="documented")
+            c = r["collocation"]
+            if c.get("success") and r["status"] == "optimal" and c.get("margin_kg"):
+                r["network_over_collocation_pct"] = 100 * r["stage2_propellant_left_kg"] / c["margin_kg"]
     write_results(Path(a.out), load, threads=os.environ.get("NUMBA_NUM_THREADS", "default"), repeats=a.repeats,
                   rows=rows)
     from solver.network.solution import atomic_write

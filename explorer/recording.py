@@ -22,8 +22,8 @@ layer = j, so the plots are not empty on that timeline.
 A rotating-Earth problem (model.dynamics = "rotating") is recorded in ECI (the Earth-fixed axes at lift-off,
 as above): world/trajectory, world/vehicle and world/resim_flight from the flight's x, y, z (or t, lat, lon);
 world/labels from the labels' (r, beta, out-of-plane angle, t) in the network's Earth-fixed launch plane turned
-by omega_E (t - t_lift) (record_solution: Solution.positions has no label times; each label gets the path's time
-at its radius); world/ground_track (static) the flight's lat/lon on the globe; world/target_orbit the circle at
+by omega_E (t - t_lift) (record_solution: from Solution.positions' (r, beta, xtrack, t); a file saved without
+the last two gives each label the path's time at its radius); world/ground_track (static) the flight's lat/lon on the globe; world/target_orbit the circle at
 h_f with the target inclination through the flight's final node.
 """
 from __future__ import annotations

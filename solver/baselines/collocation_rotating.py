@@ -32,7 +32,8 @@ import numpy as np
 from ..model import rotating
 from ..model.params import P_HOLD_END, P_LPN_X, P_LPN_Z, P_MU, P_R0, pack
 from ..model.problem import Problem
-from ..model.rotating_flight import AttitudeControl, fly_rotating, rotating_columns, rotating_figures
+from ..model.rotating_flight import (AttitudeControl, fly_rotating, rotating_columns, rotating_figures,
+                                     trajectory_columns)
 from ..model.schema import ProblemError
 from ..model.simulate import ProgramAlpha, divergence
 from .collocation import (AERO_EXACT, AERO_SMOOTH, CONTINUATION, DEGREE, H_HI_M, H_LO_M, IPOPT_OPTIONS, MACH_TOP,
@@ -543,19 +544,6 @@ def solve_collocation_rotating(problem: Problem, network=None, guesses=("network
 
 # ---------------------------------------------------------------------------------------------
 # The result
-
-def trajectory_columns(c: dict) -> dict:
-    """The rotating network's trajectory columns (solver.network.modes.rotating.RotatingModel.trajectory) from
-    rotating_columns' output c: V and gamma inertial, plus lat, lon, V_rel, ..., and the ECI state x .. vz."""
-    r, v = c["r"], c["v"]
-    return dict(t=c["t"], h=c["h"], beta=c["beta"], downrange=c["downrange"], V=c["V_inertial"],
-                gamma=c["gamma_inertial"], m=c["m"], alpha=c["alpha"], theta=c["theta"], theta_dot=c["theta_dot"],
-                q=c["q"], q_alpha=c["q_alpha"], mach=c["mach"], thrust=c["thrust"], drag=c["drag"], lift=c["lift"],
-                stage=c["stage"], lat=c["lat"], lon=c["lon"], V_rel=c["V_relative"], gamma_rel=c["gamma_relative"],
-                heading=c["heading_inertial"], heading_rel=c["heading_relative"], sideslip=c["sideslip"],
-                alpha_total=c["alpha_total"], q_alpha_total=c["q"] * c["alpha_total"],
-                x=r[:, 0], y=r[:, 1], z=r[:, 2], vx=v[:, 0], vy=v[:, 1], vz=v[:, 2])
-
 
 def _summary(problem: Problem, c: dict, P) -> tuple[dict, dict]:
     """(trajectory, summary): the columns and terminal_summary + rotating_figures of 3-DOF rows c."""

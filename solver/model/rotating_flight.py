@@ -315,3 +315,17 @@ def resimulate_rotating(problem: Problem, traj: dict, P: np.ndarray | None = Non
     out["flight"] = dict(t=fl["t"], h=fl["h"], V=fl["V_inertial"], gamma=fl["gamma_inertial"], m=fl["m"],
                          beta=fl["beta"], alpha=fl["alpha"], lat=fl["lat"], lon=fl["lon"])
     return out
+
+
+def trajectory_columns(c: dict) -> dict:
+    """The reported trajectory columns of a 3-DOF flight from rotating_columns' output c: TRAJECTORY_COLUMNS with V
+    and gamma inertial, plus ROTATING_EXTRA_COLUMNS (lat, lon, V_rel, ..., the ECI state x .. vz). The network and
+    the 3-D collocation report the same."""
+    r, v = c["r"], c["v"]
+    return dict(t=c["t"], h=c["h"], beta=c["beta"], downrange=c["downrange"], V=c["V_inertial"],
+                gamma=c["gamma_inertial"], m=c["m"], alpha=c["alpha"], alpha_trim=c["alpha"], theta=c["theta"],
+                theta_dot=c["theta_dot"], q=c["q"], q_alpha=c["q_alpha"], mach=c["mach"], thrust=c["thrust"],
+                drag=c["drag"], lift=c["lift"], stage=c["stage"], lat=c["lat"], lon=c["lon"], V_rel=c["V_relative"],
+                gamma_rel=c["gamma_relative"], heading=c["heading_inertial"], heading_rel=c["heading_relative"],
+                sideslip=c["sideslip"], alpha_total=c["alpha_total"], q_alpha_total=c["q"] * c["alpha_total"],
+                x=r[:, 0], y=r[:, 1], z=r[:, 2], vx=v[:, 0], vy=v[:, 1], vz=v[:, 2])

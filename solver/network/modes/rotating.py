@@ -26,7 +26,7 @@ from ...model.params import P_HOLD_END, P_LPN_X, P_LPN_Z, P_MU, P_T2
 from ...model.problem import Problem
 from ...model.rotating_eom import N_STATE
 from ...model.rotating_flight import (AttitudeControl, initial_state, resimulate_rotating, rotating_columns,
-                                      rotating_figures)
+                                      rotating_figures, trajectory_columns)
 from ...model.trajectory import ROTATING_EXTRA_COLUMNS  # noqa: F401  (documents the extra columns it reports)
 from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV,
                       C_PRUNED_QALPHA, C_PRUNED_STALL, NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALPHA,
@@ -409,14 +409,7 @@ class RotatingModel(DynamicModel):
         c = rotating_columns(self.problem, t, Y, AttitudeControl(t, theta), self.P, self.tab)
         c["elements"] = rotating.orbit_elements(c["r"][-1], c["v"][-1], self.P[P_MU])
         self._columns = c
-        return dict(t=t, h=c["h"], beta=c["beta"], downrange=c["downrange"], V=c["V_inertial"],
-                    gamma=c["gamma_inertial"], m=c["m"], alpha=c["alpha"], alpha_cmd=wp["alpha_cmd"],
-                    alpha_trim=c["alpha"], theta=c["theta"], theta_dot=c["theta_dot"], q=c["q"],
-                    q_alpha=c["q_alpha"], mach=c["mach"], thrust=c["thrust"], drag=c["drag"], lift=c["lift"],
-                    stage=c["stage"], lat=c["lat"], lon=c["lon"], V_rel=c["V_relative"], gamma_rel=c["gamma_relative"],
-                    heading=c["heading_inertial"], heading_rel=c["heading_relative"], sideslip=c["sideslip"],
-                    alpha_total=c["alpha_total"], q_alpha_total=c["q"] * c["alpha_total"],
-                    x=Y[:, 0], y=Y[:, 1], z=Y[:, 2], vx=Y[:, 3], vy=Y[:, 4], vz=Y[:, 5])
+        return dict(trajectory_columns(c), alpha_cmd=wp["alpha_cmd"])
 
     def figures(self, traj: dict) -> dict:
         """The rotating model's summary keys (inclination, azimuths, inertial and relative speeds, ...)."""

@@ -82,26 +82,6 @@ def program_rows(result: dict | None) -> list[tuple[str, str]]:
     ]
 
 
-def rotating_rows(sol) -> list[tuple[str, str]]:
-    """Summary rows of a rotating-Earth result: launch azimuth, inclination, node, speeds, perigee/apogee."""
-    s = getattr(sol, "summary", None) or {}
-    if getattr(sol.problem.model, "dynamics", "planar") != "rotating" or "launch_azimuth_deg" not in s:
-        return []
-    trim = s.get("azimuth_trim_deg")
-    trim_text = f"; trimmed {_num(trim, '+.3f')}" if isinstance(trim, (int, float)) and trim else ""
-    return [
-        ("launch azimuth", f"{_num(s.get('launch_azimuth_deg'), '.2f')} deg from north (relative to the ground; "
-                           f"inertial {_num(s.get('inertial_azimuth_deg'), '.2f')}{trim_text})"),
-        ("inclination", f"{_num(s.get('final_inclination_deg'), '.3f')} deg (target "
-                        f"{_num(s.get('target_inclination_deg'), '.2f')}, error {_num(s.get('inclination_error_deg'), '+.4f')})"),
-        ("orbit node (RAAN)", f"{_num(s.get('final_raan_deg'), '.2f')} deg east of longitude 0 at lift-off"),
-        ("final V inertial / relative", f"{_num(s.get('final_V_inertial_m_s'), '.1f')} / "
-                                        f"{_num(s.get('final_V_relative_m_s'), '.1f')} m/s"),
-        ("perigee / apogee", f"{_num(_times(s.get('perigee_altitude_m'), 1e-3), '.1f')} / "
-                             f"{_num(_times(s.get('apogee_altitude_m'), 1e-3), '.1f')} km"),
-    ]
-
-
 def _envelope_of(verdict) -> dict | None:
     env = verdict.get("envelope") if isinstance(verdict, dict) else None
     return env if isinstance(env, dict) else None
@@ -324,7 +304,6 @@ class Panels:
                     f"| {_cell(k)} | {_cell(v)} |" for k, v in prog)
             return
         rows = summary_rows(sol)
-        rows[1:1] = rotating_rows(sol)   # after the status: the orbit plane is what a rotating user moves
         head = "*(last good result; the newest one is not shown)*\n\n" if self._stale else ""
         table = "\n".join(f"| {_cell(k)} | {_cell(v)} |" for k, v in rows)
         resim = sol.resim.get("status", "")

@@ -213,7 +213,8 @@ def make_figures(prob, entries: list[dict], out: Path) -> list[Path]:
         _draw(ax, key, ylabel, fn, title, prob, curves, lim)
     h, l = axs[0, 0].get_legend_handles_labels()
     fig.legend(h, l, loc="lower center", ncol=len(l), fontsize=9)
-    fig.suptitle(f"{prob.vehicle.name}: network vs GA vs collocation (paper Figures 2-6)", fontsize=12)
+    who = "network vs 3-D collocation, rotating Earth" if prob.model.dynamics == "rotating" else "network vs GA vs collocation"
+    fig.suptitle(f"{prob.vehicle.name}: {who} (paper Figures 2-6)", fontsize=12)
     fig.tight_layout(rect=(0, 0.05, 1, 0.97))
     p = out / "fig_2-6.png"
     fig.savefig(p)

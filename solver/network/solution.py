@@ -166,9 +166,24 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
 
     def f(v, fmt):
         return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+    # A rotating-Earth solve: the orbit plane, the node, the inertial / relative speeds (V and gamma below are
+    # inertial) and the orbit reached.
+    trim = s.get("azimuth_trim_deg")
+    orbit = [] if "final_inclination_deg" not in s else [
+        ("launch azimuth", f(s.get("launch_azimuth_deg"), ".2f") + " deg from north (relative to the ground; inertial "
+         + f(s.get("inertial_azimuth_deg"), ".2f") + (f"; trimmed {trim:+.3f}" if trim else "") + ")"),
+        ("inclination", f(s.get("final_inclination_deg"), ".3f") + " deg (target " + f(s.get("target_inclination_deg"), ".2f")
+         + ", error " + f(s.get("inclination_error_deg"), "+.4f") + ")"),
+        ("orbit node (RAAN)", f(s.get("final_raan_deg"), ".2f") + " deg east of longitude 0 at lift-off"),
+        ("final V inertial / relative", f(s.get("final_V_inertial_m_s"), ".1f") + " / " + f(s.get("final_V_relative_m_s"), ".1f")
+         + " m/s"),
+        ("perigee / apogee", f(s.get("perigee_altitude_m", math.nan) / 1e3, ".1f") + " / "
+         + f(s.get("apogee_altitude_m", math.nan) / 1e3, ".1f") + " km"),
+    ]
     return [
         ("status", sol.status),
         ("mode", str(s.get("mode", ""))),
+        *orbit,
         ("flight time", f(s.get("flight_time_s"), ".2f") + " s"),
         ("final altitude", f(s.get("final_altitude_m", math.nan) / 1e3, ".3f") + " km"),
         ("final mass", f(s.get("final_mass_kg"), ".1f") + " kg"),

@@ -118,13 +118,21 @@ def binding_text(rows: list[dict]) -> str:
     return "reachable with " + "; or ".join(named)
 
 
+def _on_other_grid(sol, grid_problem, problem, mode, why: str, **extra):
+    """sol, an optimal solve on another grid, as the answer: its verdict names the grid it was settled from."""
+    v = dict(sol.verdict, refined_from=mode.grid_text(problem), **extra)
+    kind = "finer" if mode.layers(grid_problem) > mode.layers(problem) else "coarser"
+    return dataclasses.replace(sol, verdict=v, message=f"{sol.message}; on a {kind} grid "
+                               f"({mode.grid_text(grid_problem)}): {why}")
+
+
 def settle(problem: Problem, sol, solve_fn: Callable, mode):
     """The final Solution for a solve whose goal missed the tolerances (status tolerance_not_met or infeasible).
 
     Target inside the envelope, or next to it: the finer grid's solution if it meets the tolerances; else,
     inside on either grid, sol with the finer grid named; outside on both, the coarser grid's solution if it
-    meets the tolerances, else status `unreachable`. Target
-    well outside: a second, coarser grid; outside there too, status `unreachable`. An unreachable verdict
+    meets the tolerances, else status `unreachable`. Target well outside: a second, coarser grid (a finer one,
+    solved in full, when the grid has the coarsest layers already); outside there too, status `unreachable`. An unreachable verdict
     carries both grids' envelopes (the second in verdict["second_grid"], with its "kind") and the binding
     limits, found on the coarser grid. mode: the problem's ArcModel class (its rescaled, evidence and
     grid_text).
@@ -138,9 +146,8 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
         fsol = solve_fn(fine)
         grid = mode.grid_text(fine)
         if fsol.status == "optimal":
-            fv = dict(fsol.verdict, refined_from=mode.grid_text(problem))
-            return dataclasses.replace(fsol, verdict=fv, message=f"{fsol.message}; on a finer grid ({grid}): the "
-                                       f"documented grid's labels surrounded the target but none met the tolerances")
+            return _on_other_grid(fsol, fine, problem, mode, "the documented grid's labels surrounded the target "
+                                  "but none met the tolerances")
         fenv = fsol.verdict["envelope"]
         verdict["finer_grid"] = dict(grid=grid, status=fsol.status, envelope=fenv)
         if env["inside"] or fenv["inside"] or not mode.refines(problem):
@@ -152,13 +159,13 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
         # Outside the envelope on this grid and on the finer one, the refinement tried on both. A grid's
         # reach is not monotone in its size (a coarser grid's labels may land where a finer one's do not), so
         # the coarser grid is solved too, with its refinement: optimal there is the answer.
-        csol = solve_fn(coarse)
-        if csol.status == "optimal":
-            cv = dict(csol.verdict, refined_from=mode.grid_text(problem), finer_grid=verdict["finer_grid"])
-            return dataclasses.replace(csol, verdict=cv, message=f"{csol.message}; on a coarser grid "
-                                       f"({mode.grid_text(coarse)}): neither the documented grid's labels nor a finer "
-                                       f"grid's met the tolerances")
-        verdict["coarser_grid"] = dict(grid=mode.grid_text(coarse), status=csol.status, envelope=csol.verdict["envelope"])
+        if mode.layers(coarse) < mode.layers(problem):   # (a grid at the coarsest layers was solved already)
+            csol = solve_fn(coarse)
+            if csol.status == "optimal":
+                return _on_other_grid(csol, coarse, problem, mode, "neither the documented grid's labels nor a finer "
+                                      "grid's met the tolerances", finer_grid=verdict["finer_grid"])
+            verdict["coarser_grid"] = dict(grid=mode.grid_text(coarse), status=csol.status,
+                                           envelope=csol.verdict["envelope"])
         verdict["second_grid"] = second = dict(verdict["finer_grid"], kind="finer")
         senv = fenv
     elif mode.layers(coarse) >= mode.layers(problem):
@@ -168,9 +175,7 @@ def settle(problem: Problem, sol, solve_fn: Callable, mode):
         fine = mode.rescaled(problem, **FINE)
         fsol = solve_fn(fine)
         if fsol.status == "optimal":
-            fv = dict(fsol.verdict, refined_from=mode.grid_text(problem))
-            return dataclasses.replace(fsol, verdict=fv, message=f"{fsol.message}; on a finer grid "
-                                       f"({mode.grid_text(fine)}): the target lay outside this coarse grid's labels")
+            return _on_other_grid(fsol, fine, problem, mode, "the target lay outside this coarse grid's labels")
         senv = fsol.verdict["envelope"]
         verdict["second_grid"] = second = dict(grid=mode.grid_text(fine), status=fsol.status, envelope=senv,
                                                kind="finer")

@@ -126,14 +126,21 @@ class DynamicModel(ArcModel):
         s[S_CTRL] = -1
         return lay
 
+    #: arc statuses counted as "pruned: cannot climb on" (a variant adds its own)
+    climb_statuses = (ARC_DESCENDS, ARC_TOO_LONG)
+
+    def fly_layer(self, j: int, prev: Layer, cand: np.ndarray, status: np.ndarray) -> None:
+        """Fly every (label, control) arc of layer j-1 to layer j: cand rows and status per arc (a kernel)."""
+        dynamic_arcs(prev.state, prev.p.shape[0], self.controls, self.order, self.on_program, self.radii[j], cand,
+                     status, self.P, *self.arc_tables)
+
     def step(self, j: int, prev: Layer, counters: np.ndarray) -> Layer:
         nprev = prev.p.shape[0]
         nc = self.controls.shape[0]
         na = nprev * nc
         cand = np.empty((na, prev.state.shape[1]))
         status = np.empty(na, np.int64)
-        dynamic_arcs(prev.state, nprev, self.controls, self.order, self.on_program, self.radii[j], cand, status,
-                     self.P, *self.arc_tables)
+        self.fly_layer(j, prev, cand, status)
         landed = status == ARC_LANDED
         ok = landed.copy()
         ok[landed] = self.can_reach_orbit_speed(cand[landed])
@@ -143,7 +150,7 @@ class DynamicModel(ArcModel):
         counters[C_EVALUATED] += na - dup
         counters[C_DUPLICATE] += dup
         counters[C_FEASIBLE] += int(landed.sum())
-        counters[C_PRUNED_CLIMB] += int(np.sum((status == ARC_DESCENDS) | (status == ARC_TOO_LONG)))
+        counters[C_PRUNED_CLIMB] += int(np.isin(status, self.climb_statuses).sum())
         counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
         counters[C_PRUNED_QALPHA] += int(np.sum(status == ARC_LIMIT))
         counters[C_PRUNED_DV] += int(landed.sum() - ok.sum())

@@ -28,15 +28,12 @@ from ...model.rotating_eom import N_STATE
 from ...model.rotating_flight import (AttitudeControl, initial_state, resimulate_rotating, rotating_columns,
                                       rotating_figures, trajectory_columns)
 from ...model.trajectory import ROTATING_EXTRA_COLUMNS  # noqa: F401  (documents the extra columns it reports)
-from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV,
-                      C_PRUNED_QALPHA, C_PRUNED_STALL, NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALPHA,
-                      S_M, S_R, S_T, S_THETA, S_V, S_XTRACK)
+from ..layout import (NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALPHA, S_M, S_R, S_T, S_THETA, S_V,
+                      S_XTRACK)
 from ..sweep import Layer, terminal_errors, within_tolerance
-from .dynamic import (COARSEN_STEP, REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS, REFINE_REGULARISATION,
-                      DynamicModel, gamma_bins)
-from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
-                              CTRL_CONTINUOUS)
-from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_GEO, N_RREC, RR_T,
+from .dynamic import REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS, REFINE_REGULARISATION, DynamicModel, gamma_bins
+from .kernels_dynamic import ARC_DESCENDS, ARC_LANDED, ARC_TOO_LONG, CTRL_CONTINUOUS
+from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_RREC, RR_T,
                                RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, plane_gamma,
                                relative_motion, rotating_arcs)
 from .polish import POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, best_commands, hat_basis, live_commands, polish_info
@@ -115,31 +112,13 @@ class RotatingModel(DynamicModel):
         lay.state[0, S_CTRL] = -1
         return lay
 
-    def step(self, j: int, prev: Layer, counters: np.ndarray) -> Layer:
-        nprev = prev.p.shape[0]
-        nc = self.controls.shape[0]
-        na = nprev * nc
-        cand = np.zeros((na, prev.state.shape[1]))
-        status = np.empty(na, np.int64)
-        rotating_arcs(prev.state, nprev, self.controls, self.order, self.on_program, self.radii[j], cand, status,
-                      self.P, self.geo, *self.arc_tables)
-        landed = status == ARC_LANDED
-        ok = landed.copy()
-        ok[landed] = self.can_reach_orbit_speed(cand[landed])
-        key = self.arc_key(prev.p, cand, ok, nc)
-        best = self.bin_winners(cand, ok, key)
-        dup = int(np.sum(status == ARC_DUPLICATE))
-        counters[C_EVALUATED] += na - dup
-        counters[C_DUPLICATE] += dup
-        counters[C_FEASIBLE] += int(landed.sum())
-        # Flying backwards in the launch plane (ARC_BACKWARD) counts with the arcs that cannot climb on.
-        counters[C_PRUNED_CLIMB] += int(np.sum((status == ARC_DESCENDS) | (status == ARC_TOO_LONG)
-                                               | (status == ARC_BACKWARD)))
-        counters[C_PRUNED_STALL] += int(np.sum(status == ARC_STALLS))
-        counters[C_PRUNED_QALPHA] += int(np.sum(status == ARC_LIMIT))
-        counters[C_PRUNED_DV] += int(landed.sum() - ok.sum())
-        counters[C_PRUNED_BIN] += int(ok.sum()) - best.size
-        return Layer(p=key[best].copy(), parent=(best // nc).astype(np.int64), state=cand[best])
+    # Flying backwards in the launch plane counts with the arcs that cannot climb on.
+    climb_statuses = (ARC_DESCENDS, ARC_TOO_LONG, ARC_BACKWARD)
+
+    def fly_layer(self, j: int, prev: Layer, cand: np.ndarray, status: np.ndarray) -> None:
+        cand[:] = 0.0   # the 3-DOF kernel leaves the planar-only columns alone
+        rotating_arcs(prev.state, prev.p.shape[0], self.controls, self.order, self.on_program, self.radii[j], cand,
+                      status, self.P, self.geo, *self.arc_tables)
 
     def _winners(self, cand: np.ndarray, arcs: np.ndarray, key: np.ndarray, widen: float) -> np.ndarray:
         if BIN_FRAME == "inertial":

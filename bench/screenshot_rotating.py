@@ -12,47 +12,29 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
-from explorer.app import ExplorerApp, start_problem  # noqa: E402
-from explorer.cli import build_parser  # noqa: E402
+from screenshot_unreachable import CHROMIUM, CHROMIUM_ARGS, shoot as serve_and_shoot  # noqa: E402
 from solver import mode_of  # noqa: E402
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking"]
 SETTLE_S = 5.0          # s, for software WebGL to draw the textured Earth, the labels and the lines
 
 
 def shoot(browser, inclination: float, png: Path, size: tuple[int, int]) -> dict:
     """Serve the explorer on a rotating problem at `inclination` (deg), screenshot it into png."""
-    out = Path(tempfile.mkdtemp(prefix="explorer-shot-"))
-    argv = ["explore", "--port", "0", "--out", str(out), "--model.dynamics", "rotating",
-            "--final.inclination", str(inclination)]
-    app = ExplorerApp(start_problem(build_parser().parse_args(argv)), port=0, out=out).start()
-    try:
-        assert app.wait_idle(900), "the solve did not finish"
-        sol = app.last_solution
-        page = browser.new_page(viewport={"width": size[0], "height": size[1]})
-        page.goto(app.url)
-        page.wait_for_selector("tr:has-text('launch azimuth')", timeout=120_000)
-        time.sleep(SETTLE_S)
-        page.evaluate("() => document.querySelectorAll('.mantine-Notification-root button').forEach(b => b.click())")
-        time.sleep(1.0)
-        png.parent.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(png))
-        page.close()
+    def report(app, sol):
         s = sol.summary
         return dict(problem=mode_of(sol.problem).describe(sol.problem), status=sol.status, message=sol.message,
                     azimuth=s.get("launch_azimuth_deg"), inclination=s.get("final_inclination_deg"),
                     raan=s.get("final_raan_deg"), margin=s.get("stage2_propellant_left_kg"),
                     time=s.get("total_time_s"), track_points=len(app.scene.ground_track.points) + 1)
-    finally:
-        app.stop()
+    flags = ["--model.dynamics", "rotating", "--final.inclination", str(inclination)]
+    return serve_and_shoot(browser, flags, png, size, ready="tr:has-text('launch azimuth')", settle_s=SETTLE_S,
+                           report=report)
 
 
 def main() -> int:

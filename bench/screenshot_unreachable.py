@@ -33,8 +33,10 @@ UNREACHABLE_CASE = "--constraints.q_alpha_max 3000"
 SETTLE_S = 4.0          # s, for software WebGL to draw the textured Earth, the labels and the lines
 
 
-def shoot(browser, flags: list[str], png: Path, size: tuple[int, int]) -> dict:
-    """Serve the explorer on `flags`, screenshot it into png; return what the page showed."""
+def shoot(browser, flags: list[str], png: Path, size: tuple[int, int], ready: str = "tr:has-text('eq 9 program: V error')",
+          settle_s: float = SETTLE_S, report=None) -> dict:
+    """Serve the explorer on `flags`, screenshot it into png once `ready` (a selector) and the verdict show;
+    return report(app, sol) (default: what the page showed)."""
     out = Path(tempfile.mkdtemp(prefix="explorer-shot-"))
     argv = ["explore", "--port", "0", "--out", str(out), *flags]
     app = ExplorerApp(start_problem(build_parser().parse_args(argv)), port=0, out=out).start()
@@ -43,14 +45,16 @@ def shoot(browser, flags: list[str], png: Path, size: tuple[int, int]) -> dict:
         sol = app.last_solution
         page = browser.new_page(viewport={"width": size[0], "height": size[1]})
         page.goto(app.url)
-        page.wait_for_selector("tr:has-text('eq 9 program: V error')", timeout=120_000)
+        page.wait_for_selector(ready, timeout=120_000)
         page.wait_for_function("() => document.body.innerText.includes('verdict')", timeout=60_000)
-        time.sleep(SETTLE_S)
+        time.sleep(settle_s)
         page.evaluate("() => document.querySelectorAll('.mantine-Notification-root button').forEach(b => b.click())")
         time.sleep(1.0)
         png.parent.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(png))
         page.close()
+        if report is not None:
+            return report(app, sol)
         return dict(problem=mode_of(sol.problem).describe(sol.problem), status=sol.status, message=sol.message,
                     verdict=app.panels.verdict.content, program=(app.program or {}).get("message"))
     finally:

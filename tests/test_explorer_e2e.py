@@ -10,6 +10,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from browser_drag import drag_slider
 
 pytestmark = pytest.mark.browser
 
@@ -173,16 +174,7 @@ def test_dragging_an_alpha_program_slider_reflies_the_eq9_program(browser, dyn_a
         assert before == f"{app.program['figures']['dgamma_deg']:.2f} deg"
         prog0, a1_0 = app.program, app.controls.fields["alpha_program.alpha_max"].handle.value
         page.get_by_text("Alpha program (eq 9)", exact=True).first.click()   # the folder opens collapsed
-        label = page.locator("label", has_text="A1, stage-1 amplitude").first
-        label.wait_for(timeout=10_000)
-        root = page.locator(f'[id="{label.get_attribute("for")}"]')
-        root.evaluate("e => e.scrollIntoView({block: 'center'})")
-        thumb = root.locator("[role=slider]").bounding_box()
-        track = root.bounding_box()
-        page.mouse.move(thumb["x"] + thumb["width"] / 2, thumb["y"] + thumb["height"] / 2)
-        page.mouse.down()
-        page.mouse.move(track["x"] + 0.6 * track["width"], thumb["y"] + thumb["height"] / 2, steps=4)
-        page.mouse.up()
+        drag_slider(page, "A1, stage-1 amplitude", 0.6)
         t_end = time.monotonic() + 60
         while abs(app.controls.fields["alpha_program.alpha_max"].handle.value - a1_0) < 1.0:
             assert time.monotonic() < t_end, "the slider drag did not reach the server"

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser_drag import drag_slider
 
 from explorer.app import ExplorerApp, start_problem
 from explorer.cli import build_parser
@@ -125,16 +126,7 @@ def test_browser_inclination_slider_resolves_and_moves_the_ground_track(app):
             img = Image.open(io.BytesIO(canvas.screenshot())).convert("RGB").resize((400, 250))
             colours = img.getcolors(maxcolors=400 * 250)
             assert colours is not None and len(colours) > 200, "the 3D canvas is (nearly) one colour"
-            label = page.locator("label", has_text="orbit inclination (deg)").first
-            label.wait_for(timeout=10_000)
-            root = page.locator(f'[id="{label.get_attribute("for")}"]')
-            root.evaluate("e => e.scrollIntoView({block: 'center'})")
-            thumb = root.locator("[role=slider]").bounding_box()
-            track = root.bounding_box()
-            page.mouse.move(thumb["x"] + thumb["width"] / 2, thumb["y"] + thumb["height"] / 2)
-            page.mouse.down()
-            page.mouse.move(track["x"] + 0.42 * track["width"], thumb["y"] + thumb["height"] / 2, steps=4)   # ~75 deg
-            page.mouse.up()
+            drag_slider(page, "orbit inclination (deg)", 0.42)   # ~75 deg
             t_end = time.monotonic() + 60
             while abs(field(app, "final.inclination").value - inc0) < 5.0:
                 assert time.monotonic() < t_end, "the slider drag did not reach the server"

@@ -301,31 +301,45 @@ class _NLP:
         return out
 
     def set_guess(self, guess: dict):
-        o = self.opti
-        o.set_initial(self.tf, guess["tf"])
-        for ph in range(2):
-            o.set_initial(self.X[ph], guess["X"][ph])
-            o.set_initial(self.U[ph], guess["U"][ph])
-        if "lam_g" in guess:
-            o.set_initial(o.lam_g, guess["lam_g"])
+        set_phase_guess(self, guess)
 
     def solve(self, qa_lim: float):
-        o = self.opti
-        o.set_value(self.qa_lim, qa_lim)
-        t = time.perf_counter()
-        try:
-            sol = o.solve()
-            ok = True
-        except RuntimeError:
-            sol = o.debug
-            ok = False
-        wall = time.perf_counter() - t
-        st = o.stats()
-        status = st.get("return_status", "unknown")
-        ok = ok and bool(st.get("success", False))
-        vals = dict(tf=float(sol.value(self.tf)), X=[np.array(sol.value(x)) for x in self.X],
-                    U=[np.atleast_1d(np.array(sol.value(u))) for u in self.U], lam_g=np.array(sol.value(o.lam_g)))
-        return ok, status, int(st.get("iter_count", -1)), wall, vals
+        ok, status, iters, wall, sol = solve_opti(self, qa_lim)
+        return ok, status, iters, wall, phase_values(self, sol)
+
+
+def set_phase_guess(nlp, guess: dict) -> None:
+    """Initial values of a two-phase NLP (its opti, tf, X and U per phase; multipliers when the guess has them)."""
+    o = nlp.opti
+    o.set_initial(nlp.tf, guess["tf"])
+    for ph in range(2):
+        o.set_initial(nlp.X[ph], guess["X"][ph])
+        o.set_initial(nlp.U[ph], guess["U"][ph])
+    if "lam_g" in guess:
+        o.set_initial(o.lam_g, guess["lam_g"])
+
+
+def solve_opti(nlp, qa_lim: float):
+    """(success, IPOPT status, iterations, wall s, solution or debug values) of the NLP at this q*alpha limit."""
+    o = nlp.opti
+    o.set_value(nlp.qa_lim, qa_lim)
+    t = time.perf_counter()
+    try:
+        sol = o.solve()
+        ok = True
+    except RuntimeError:
+        sol = o.debug
+        ok = False
+    wall = time.perf_counter() - t
+    st = o.stats()
+    ok = ok and bool(st.get("success", False))
+    return ok, st.get("return_status", "unknown"), int(st.get("iter_count", -1)), wall, sol
+
+
+def phase_values(nlp, sol) -> dict:
+    """tf, the states and controls per phase and the multipliers of a solved (or debug) NLP, as arrays."""
+    return dict(tf=float(sol.value(nlp.tf)), X=[np.array(sol.value(x)) for x in nlp.X],
+                U=[np.atleast_1d(np.array(sol.value(u))) for u in nlp.U], lam_g=np.array(sol.value(nlp.opti.lam_g)))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -38,7 +38,8 @@ from ..model.schema import ProblemError
 from ..model.simulate import ProgramAlpha, divergence
 from .collocation import (AERO_EXACT, AERO_SMOOTH, CONTINUATION, DEGREE, H_HI_M, H_LO_M, IPOPT_OPTIONS, MACH_TOP,
                           NETWORK_CONTINUATION, POLISH_IPOPT_OPTIONS, RATE_SCALE, THETA_LO, TIE_S, V_HI_M_S,
-                          CollocationResult, CollocationRun, _radau, casadi_tables, track_attitude)
+                          CollocationResult, CollocationRun, _radau, casadi_tables, phase_values, set_phase_guess,
+                          solve_opti, track_attitude)
 from .common import REFLIGHT_SAMPLE_S, terminal_summary
 
 N1_DEFAULT = 120             # intervals in phase 1 (stage 1, fixed duration)
@@ -333,35 +334,15 @@ class _RotatingNLP:
         return out
 
     def set_guess(self, guess: dict):
-        o = self.opti
-        o.set_initial(self.tf, guess["tf"])
+        set_phase_guess(self, guess)
         if self.az_free:
-            o.set_initial(self.az, guess["az"])
-        for ph in range(2):
-            o.set_initial(self.X[ph], guess["X"][ph])
-            o.set_initial(self.U[ph], guess["U"][ph])
-        if "lam_g" in guess:
-            o.set_initial(o.lam_g, guess["lam_g"])
+            self.opti.set_initial(self.az, guess["az"])
 
     def solve(self, qa_lim: float):
-        o = self.opti
-        o.set_value(self.qa_lim, qa_lim)
-        t = time.perf_counter()
-        try:
-            sol = o.solve()
-            ok = True
-        except RuntimeError:
-            sol = o.debug
-            ok = False
-        wall = time.perf_counter() - t
-        st = o.stats()
-        status = st.get("return_status", "unknown")
-        ok = ok and bool(st.get("success", False))
-        vals = dict(tf=float(sol.value(self.tf)), az=float(sol.value(self.az)) if self.az_free else self.az,
-                    X=[np.array(sol.value(x)) for x in self.X],
-                    U=[np.atleast_1d(np.array(sol.value(u))) for u in self.U],
-                    lam_g=np.array(sol.value(o.lam_g)))
-        return ok, status, int(st.get("iter_count", -1)), wall, vals
+        ok, status, iters, wall, sol = solve_opti(self, qa_lim)
+        vals = phase_values(self, sol)
+        vals["az"] = float(sol.value(self.az)) if self.az_free else self.az
+        return ok, status, iters, wall, vals
 
 
 # ---------------------------------------------------------------------------------------------

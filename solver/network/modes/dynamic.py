@@ -59,6 +59,32 @@ def control_order(controls: np.ndarray) -> np.ndarray:
     return np.concatenate([pos, [-1], neg]).astype(np.int64)
 
 
+def terminal_fit(fly, x0: np.ndarray, bounds, span: float, mission, tolerances):
+    """The terminal refinement's bounded least squares (scipy): unknowns x from x0 within bounds; fly(x) gives
+    the label rows of the refined flight (None when an arc does not land). The residual is the last row's
+    speed and flight-path errors in tolerance units plus REFINE_REGULARISATION (x - x0) / span."""
+    tol_v, tol_g = tolerances
+
+    def resid(x):
+        rows = fly(x)
+        reg = REFINE_REGULARISATION * (x - x0) / span
+        if rows is None:
+            return np.concatenate([[1e3, 1e3], reg])
+        e = rows[-1]
+        return np.concatenate([[(e[S_V] - mission.v_f) / mission.v_f / tol_v,
+                                (e[S_GAMMA] - mission.gamma_f) / tol_g], reg])
+
+    def good_enough(intermediate_result):
+        # The fit only has to meet the tolerances; past half of them each iteration gains little (the
+        # landing's step count makes the residual piecewise smooth) and costs a path flight per arc.
+        if np.max(np.abs(intermediate_result.fun[:2])) <= REFINE_GOOD_ENOUGH:
+            raise StopIteration
+
+    from scipy.optimize import least_squares
+    return least_squares(resid, x0, bounds=bounds, diff_step=1e-3, xtol=1e-6, ftol=1e-6,
+                         max_nfev=REFINE_MAX_EVALUATIONS, callback=good_enough)
+
+
 class DynamicModel(ArcModel):
     """Arc model for mode `dynamic`."""
 
@@ -278,23 +304,7 @@ class DynamicModel(ArcModel):
                 rows.append(s)
             return np.array(rows)
 
-        def resid(x):
-            rows = fly(x)
-            reg = REFINE_REGULARISATION * (x - x0) / span
-            if rows is None:
-                return np.concatenate([[1e3, 1e3], reg])
-            e = rows[-1]
-            return np.concatenate([[(e[S_V] - mi.v_f) / mi.v_f / tol_v, (e[S_GAMMA] - mi.gamma_f) / tol_g], reg])
-
-        def good_enough(intermediate_result):
-            # The fit only has to meet the tolerances; past half of them each iteration gains little (the
-            # landing's step count makes the residual piecewise smooth) and costs a path flight per arc.
-            if np.max(np.abs(intermediate_result.fun[:2])) <= REFINE_GOOD_ENOUGH:
-                raise StopIteration
-
-        from scipy.optimize import least_squares
-        fit = least_squares(resid, x0, bounds=(-span, span), diff_step=1e-3,
-                            xtol=1e-6, ftol=1e-6, max_nfev=REFINE_MAX_EVALUATIONS, callback=good_enough)
+        fit = terminal_fit(fly, x0, (-span, span), span, mi, (tol_v, tol_g))
         fit_x, evals = fit.x, fit.nfev
         rows = fly(fit_x)
         if rows is None:

@@ -31,7 +31,7 @@ from ...model.trajectory import ROTATING_EXTRA_COLUMNS  # noqa: F401  (documents
 from ..layout import (NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALPHA, S_M, S_R, S_T, S_THETA, S_V,
                       S_XTRACK)
 from ..sweep import Layer, terminal_errors, within_tolerance
-from .dynamic import REFINE_GOOD_ENOUGH, REFINE_MAX_EVALUATIONS, REFINE_REGULARISATION, DynamicModel, gamma_bins
+from .dynamic import DynamicModel, gamma_bins, terminal_fit
 from .kernels_dynamic import ARC_DESCENDS, ARC_LANDED, ARC_TOO_LONG, CTRL_CONTINUOUS
 from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_RREC, RR_T,
                                RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, plane_gamma,
@@ -220,21 +220,7 @@ class RotatingModel(DynamicModel):
         def fly(c):
             return self.fly_commands(states[j0], np.concatenate([commands(c), coast]), j0)
 
-        def resid(c):
-            rows = fly(c)
-            reg = REFINE_REGULARISATION * c / span
-            if rows is None:
-                return np.concatenate([[1e3, 1e3], reg])
-            e = rows[-1]
-            return np.concatenate([[(e[S_V] - mi.v_f) / mi.v_f / tol_v, (e[S_GAMMA] - mi.gamma_f) / tol_g], reg])
-
-        def good_enough(intermediate_result):
-            if np.max(np.abs(intermediate_result.fun[:2])) <= REFINE_GOOD_ENOUGH:
-                raise StopIteration
-
-        from scipy.optimize import least_squares
-        fit = least_squares(resid, np.zeros(k), bounds=(-2 * span, 2 * span), diff_step=1e-3, xtol=1e-6, ftol=1e-6,
-                            max_nfev=REFINE_MAX_EVALUATIONS, callback=good_enough)
+        fit = terminal_fit(fly, np.zeros(k), (-2 * span, 2 * span), span, mi, (tol_v, tol_g))
         rows = fly(fit.x)
         if rows is None:
             return None

@@ -55,9 +55,10 @@ def test_the_polished_flight_keeps_the_limits_and_re_flies(pair):
 def test_the_polish_is_off_in_evidence_solves_and_never_loses_margin():
     p = load_problem(MEMBER_08)
     assert DynamicModel.evidence(p).dynamic.polish_knots == 0
-    # On the explorer's grid, default problem: kept only with a gain, so never below the unpolished margin.
+    # On the explorer's grid (polished here; the preset itself does not), default problem: kept only with a gain,
+    # so never below the unpolished margin.
     from solver import default_problem
-    q = default_problem(dynamic=DynamicModel.interactive["dynamic"], options={"resimulate": False})
+    q = default_problem(dynamic={**DynamicModel.interactive["dynamic"], "polish_knots": 8}, options={"resimulate": False})
     a, b = solve(q), solve(q.replace(dynamic={"polish_knots": 0}))
     assert a.status == b.status == "optimal"
     assert a.summary["stage2_propellant_left_kg"] >= b.summary["stage2_propellant_left_kg"]

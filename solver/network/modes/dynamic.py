@@ -94,7 +94,10 @@ class DynamicModel(ArcModel):
     layers_field = "layers"
     diagnosable = True
     flown = "attitude"   # the pitch attitude is linear in time between trajectory points
-    interactive = {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0)}
+    # No margin polish while dragging sliders: it costs 0.1-0.3 s a solve here, more than the sweep (the CLI and
+    # the documented grid polish; the explorer's "Vehicle file's network" button too).
+    interactive = {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0,
+                                   polish_knots=0)}
 
     @classmethod
     def describe(cls, problem: Problem) -> str:

@@ -9,6 +9,8 @@ page's own render time: software WebGL here).
 
     python bench/explorer_latency.py                      # the explorer's default start problem
     python bench/explorer_latency.py --mode paper         # paper mode on its interactive grid
+    python bench/explorer_latency.py --vehicle assets/vehicles/rotating_example.toml --slider final.inclination \
+        --values 50 90 --out bench/results/explorer_latency_rotating.json   # the 3-D preset, moving the inclination
     python bench/explorer_latency.py --screenshot docs/explorer.png
     python bench/explorer_latency.py --out bench/results/explorer_latency_dynamic.json
     python bench/explorer_latency.py --slider alpha_program.alpha_max --values 3 7   # A1 (deg): also times
@@ -91,6 +93,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--mode", choices=("paper", "dynamic"), default=None, help="default: the explorer's own")
+    ap.add_argument("--vehicle", type=Path, default=None, help="a vehicle file (default: the explorer's default problem)")
     ap.add_argument("--screenshot", type=Path, default=None, help="also save a screenshot of the page here")
     ap.add_argument("--size", default="960x600", help="browser viewport, WxH")
     ap.add_argument("--no-pin", action="store_true",
@@ -112,6 +115,8 @@ def main() -> int:
     argv = ["explore", "--port", "0", "--out", str(ROOT / "out" / "bench")]
     if a.mode:
         argv += ["--mode", a.mode]
+    if a.vehicle:
+        argv += ["--vehicle", str(a.vehicle)]
     app = ExplorerApp(start_problem(build_parser().parse_args(argv)), port=0, out=ROOT / "out" / "bench").start()
     w, h = (int(x) for x in a.size.split("x"))
     try:

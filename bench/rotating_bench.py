@@ -11,7 +11,9 @@ Each case is assets/vehicles/rotating_example.toml (the default vehicle, [model]
 solver.solve (verdict on, re-simulation on) after a small warm-up solve (the Numba compile is not timed).
 Reported per case: status, margin (stage-2 propellant left), V and gamma errors (inertial), the inclination
 error of the network's trajectory and of its solve_ivp re-flight, the launch azimuth and its trim, the
-sweep time (solve_time_s) and the whole call's wall time (verdict included). Run with NUMBA_NUM_THREADS=2 to
+sweep time (solve_time_s), the whole call's wall time (verdict included) and the time the explorer waits for a
+result: the call without its margin polish and re-simulation (solve(..., polish=False), which the explorer
+finishes after showing it). Run with NUMBA_NUM_THREADS=2 to
 match the documented figures. Results: bench/results/rotating_bench.json.
 """
 from __future__ import annotations
@@ -60,6 +62,12 @@ def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocati
                resim_final_dh_m=r.get("final_dh_m"), resim_inclination_error_deg=r.get("inclination_error_deg"))
     if sol.status == "unreachable":
         row["binding"] = sol.verdict.get("binding")
+    # What the explorer waits for before it shows a result: the solve without its polish and re-simulation
+    # (explorer.app.solve_robust; it polishes and re-simulates once the network's path is on screen).
+    first = p.replace(options={"resimulate": False})
+    ftimes, fsol = timed(lambda: solve(first, polish=False), repeats)
+    row.update(first_result_s=statistics.median(ftimes), first_result_times_s=ftimes,
+               first_result_margin_kg=fsol.summary.get("stage2_propellant_left_kg"))
     if collocation:
         from solver.baselines.collocation_rotating import solve_collocation_rotating
         t = time.perf_counter()
@@ -75,7 +83,8 @@ def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocati
 def markdown(rows: list) -> str:
     """The table docs/MODEL.md section 12 and the README quote."""
     head = ("| grid | i (deg) | Az (deg) | v_E sin Az_i (m/s) | status | margin (kg) | dV (%) | dγ (deg) | "
-            "inclination error (deg) | sweep (s) | solve call, median (s) | 3-D collocation (kg) | network / collocation (%) |")
+            "inclination error (deg) | sweep (s) | before the polish, median (s) | solve call, median (s) | 3-D collocation (kg) | "
+            "network / collocation (%) |")
     out = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         vE = r["liftoff_V_inertial_m_s"] * math.sin(math.radians(r["inertial_azimuth_deg"]))
@@ -85,7 +94,7 @@ def markdown(rows: list) -> str:
         margin = f"{r['stage2_propellant_left_kg']:.1f}" if r["status"] == "optimal" else ""
         out.append(f"| {r['grid']} | {r['inclination_deg']:g} | {r['launch_azimuth_deg']:.1f} | {vE:.0f} | {r['status']} | "
                    f"{margin} | {100 * r['dV_rel']:+.3f} | {r['dgamma_deg']:+.3f} | {r['inclination_error_deg']:+.4f} | "
-                   f"{r['solve_time_s']:.2f} | {r['wall_s']:.2f} | {cm} | {pct} |")
+                   f"{r['solve_time_s']:.2f} | {r['first_result_s']:.2f} | {r['wall_s']:.2f} | {cm} | {pct} |")
     return "\n".join(out)
 
 
@@ -112,7 +121,8 @@ def main(argv=None) -> int:
                   f"dV {100 * row['dV_rel']:+.3f} %  dgamma {row['dgamma_deg']:+.3f} deg  "
                   f"inc err {row['inclination_error_deg']:+.4f} (resim {row['resim_inclination_error_deg']:+.4f}) deg  "
                   f"Az {row['launch_azimuth_deg']:.3f} (trim {row['azimuth_trim_deg']:+.3f})  "
-                  f"sweep {row['solve_time_s']:.2f} s  wall {row['wall_s']:.2f} s", flush=True)
+                  f"sweep {row['solve_time_s']:.2f} s  before the polish {row['first_result_s']:.2f} s  wall {row['wall_s']:.2f} s",
+                  flush=True)
     for r in rows:
         twin = next((q for q in rows if q["grid"] == "documented" and q["inclination_deg"] == r["inclination_deg"]
                      and q.get("collocation")), None)

@@ -20,7 +20,7 @@ from pathlib import Path
 import numba
 import viser
 
-from solver import Problem, ProblemError, flat_values, mode_of, resimulate_solution, solve
+from solver import Problem, ProblemError, flat_values, mode_of, polish_solution, resimulate_solution, solve
 from solver.model import schema
 from solver.model.program import fly_program
 from solver.network.layout import S_BETA, S_R, S_T, S_XTRACK
@@ -49,17 +49,25 @@ RESIM_PENDING = "pending: re-simulating"
 
 
 def solve_robust(problem: Problem, on_layer=None, cancel=None):
-    """solve() on SOLVER_THREADS threads, without the re-simulation: `finish_resim` adds it once the
-    trajectory is on screen, so a slider change shows the new ascent sooner."""
+    """solve() on SOLVER_THREADS threads, without the margin polish and the re-simulation: `finish_solution`
+    adds them once the network's trajectory is on screen, so a slider change shows the new ascent sooner."""
     numba.set_num_threads(SOLVER_THREADS)   # per calling thread: this is the worker's
     if not problem.options.resimulate:
-        return solve(problem, on_layer=on_layer, cancel=cancel)
-    sol = solve(problem.replace(options={"resimulate": False}), on_layer=on_layer, cancel=cancel)
+        return solve(problem, on_layer=on_layer, cancel=cancel, polish=False)
+    sol = solve(problem.replace(options={"resimulate": False}), on_layer=on_layer, cancel=cancel, polish=False)
     return dataclasses.replace(sol, problem=problem, resim={"status": RESIM_PENDING})
 
 
-def finish_resim(sol):
-    """The re-simulation of a solution solve_robust returned; a failure is reported, never raised."""
+def finish_solution(sol):
+    """The margin polish and the re-simulation of a solution solve_robust returned; a failure is reported,
+    never raised (the network's trajectory stays)."""
+    numba.set_num_threads(SOLVER_THREADS)
+    try:
+        sol = polish_solution(sol)
+    except Exception as e:   # noqa: BLE001 -- a failed polish must not hide the trajectory
+        print(f"explorer: the margin polish raised {type(e).__name__}: {e}", file=sys.stderr)
+        sol = dataclasses.replace(sol, pending_polish=None,
+                                  summary=dict(sol.summary, polish={"status": f"failed ({type(e).__name__}: {e})"}))
     if sol.resim.get("status") != RESIM_PENDING:
         return sol
     try:
@@ -148,7 +156,7 @@ class ExplorerApp:
         self._camera_defaults()
         from .worker import SolveWorker
         self.worker = SolveWorker(solve_robust, on_start=self._on_start, on_layer=self._on_layer,
-                                  on_done=self._on_done, finish_fn=finish_resim)
+                                  on_done=self._on_done, finish_fn=finish_solution)
         self.worker.start()
         # The eq 9 program flies on its own thread: with auto re-solve off an alpha-program slider still
         # shows its flight, and it never delays a solve (it is asked for after a result is on screen).

@@ -8,9 +8,9 @@ from .model.problem import (AlphaProgram, Constraints, DataFiles, DynamicSetting
                             Options, Problem, ProblemError, Vehicle, Weights, build_problem, default_problem, flat_values, load_problem)
 from .network.modes import MODES, mode_class, mode_of
 from .network.solution import Solution, summary_rows
-from .network.solve import resimulate_solution, solve
+from .network.solve import polish_solution, resimulate_solution, solve
 
 __all__ = ["AlphaProgram", "Constraints", "DataFiles", "DynamicSettings", "Grid", "MODES", "Mission", "ModelOptions",
            "Options",
            "Problem", "ProblemError", "Solution", "Vehicle", "Weights", "build_problem", "default_problem",
-           "flat_values", "load_problem", "mode_class", "mode_of", "resimulate_solution", "solve", "summary_rows"]
+           "flat_values", "load_problem", "mode_class", "mode_of", "polish_solution", "resimulate_solution", "solve", "summary_rows"]

@@ -157,10 +157,10 @@ def test_cancel_keeps_last_good_trajectory_grey(app):
 def test_missing_mode_is_a_notification_not_a_crash(app, monkeypatch):
     real = app_mod.solve
 
-    def fake(problem, on_layer=None, cancel=None):
+    def fake(problem, on_layer=None, cancel=None, **kw):
         if problem.options.mode == "dynamic":
             raise ModuleNotFoundError("No module named 'solver.network.modes.dynamic'")
-        return real(problem, on_layer=on_layer, cancel=cancel)
+        return real(problem, on_layer=on_layer, cancel=cancel, **kw)
     monkeypatch.setattr(app_mod, "solve", fake)
     good = app.shown_solution
     field(app, "options.mode").value = "dynamic"
@@ -204,6 +204,17 @@ def test_resim_overlay_toggle(app):
     assert n_series == 2 + has_flight + has_program
     app.controls.show_resim.value = False
     assert not app.scene.resim_line.visible and len(app.panels.plots["h"].series) == 2 + has_program
+
+
+def test_the_shown_solution_is_polished_and_re_simulated_after_the_network_path(app):
+    """The explorer shows the network's path first (solve(..., polish=False)), then the finish stage polishes and
+    re-simulates it: what stays on screen carries neither a pending polish nor a pending re-simulation."""
+    assert app.wait_idle(120)
+    sol = app.shown_solution
+    assert sol.pending_polish is None and sol.summary.get("polish", {}).get("status") != "pending"
+    assert not str(sol.resim.get("status", "")).startswith("pending")
+    if sol.summary.get("polished"):
+        assert "margin polish" in app.panels.summary.content
 
 
 # ---------------------------------------------------------------------------------------------- units

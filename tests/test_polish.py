@@ -55,7 +55,7 @@ def test_the_polished_flight_keeps_the_limits_and_re_flies(pair):
 def test_the_polish_is_off_in_evidence_solves_and_never_loses_margin():
     p = load_problem(MEMBER_08)
     assert DynamicModel.evidence(p).dynamic.polish_knots == 0
-    # On the explorer's grid (polished here; the preset itself does not), default problem: kept only with a gain,
+    # On the explorer's grid, default problem: kept only with a gain,
     # so never below the unpolished margin.
     from solver import default_problem
     q = default_problem(dynamic={**DynamicModel.interactive["dynamic"], "polish_knots": 8}, options={"resimulate": False})
@@ -63,3 +63,20 @@ def test_the_polish_is_off_in_evidence_solves_and_never_loses_margin():
     assert a.status == b.status == "optimal"
     assert a.summary["stage2_propellant_left_kg"] >= b.summary["stage2_propellant_left_kg"]
     assert a.summary["polished"] == (a.summary["stage2_propellant_left_kg"] > b.summary["stage2_propellant_left_kg"])
+
+
+def test_a_pending_polish_done_later_is_the_inline_one(pair):
+    """solve(..., polish=False) (the explorer shows the network's path first) leaves the polish pending;
+    polish_solution then gives the inline polish's flight exactly, and redoes a re-simulation already done."""
+    from solver import polish_solution, summary_rows
+    sol, plain = pair
+    first = solve(sol.problem, polish=False)
+    assert first.summary["polish"] == {"status": "pending"} and not first.summary["polished"]
+    assert first.summary["stage2_propellant_left_kg"] == pytest.approx(plain.summary["stage2_propellant_left_kg"], abs=1e-9)
+    assert ("margin polish", "pending") in summary_rows(first)
+    later = polish_solution(first)
+    assert later.pending_polish is None and later.summary["polished"]
+    assert later.summary["stage2_propellant_left_kg"] == pytest.approx(sol.summary["stage2_propellant_left_kg"], abs=1e-9)
+    assert np.array_equal(later.trajectory["t"], sol.trajectory["t"])
+    assert later.resim["status"] == "ok" and later.resim["final_dV_m_s"] == pytest.approx(sol.resim["final_dV_m_s"], abs=1e-9)
+    assert polish_solution(later) is later and polish_solution(plain) is plain

@@ -95,6 +95,9 @@ class Solution:
     #: envelope (solver.network.envelope) of the top layer and, when no label met the tolerances, the
     #: evidence: the envelope at a second grid, the binding limits and what relaxing each does
     verdict: dict = field(default_factory=dict)
+    #: while its margin polish is pending (solve(..., polish=False)): the path's label rows ("states") and the
+    #: launch azimuth flown (rad, rotating; else None); not written to files
+    pending_polish: dict | None = None
 
     @property
     def reached(self) -> np.ndarray:
@@ -160,6 +163,16 @@ class Solution:
         return sol
 
 
+def _polish_row(s: dict) -> list[tuple[str, str]]:
+    """The margin polish's row: pending, what it gained, or nothing (no row when it is off)."""
+    info = s.get("polish") or {}
+    if s.get("polished"):
+        return [("margin polish", f"+{info.get('gain_kg', math.nan):.1f} kg ({info.get('path_flights', 0)} path flights)")]
+    if info.get("status"):
+        return [("margin polish", str(info["status"]))]
+    return []
+
+
 def summary_rows(sol: Solution) -> list[tuple[str, str]]:
     """(label, value with units) rows for tables in the CLI and the GUI."""
     s, r = sol.summary, sol.resim
@@ -188,6 +201,7 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
         ("final altitude", f(s.get("final_altitude_m", math.nan) / 1e3, ".3f") + " km"),
         ("final mass", f(s.get("final_mass_kg"), ".1f") + " kg"),
         ("stage-2 propellant left", f(s.get("stage2_propellant_left_kg"), ".1f") + " kg"),
+        *_polish_row(s),
         ("V error (V - V_f)", f(s.get("dV_m_s"), ".1f") + " m/s (" + f(100 * s.get("dV_rel", math.nan), ".3f") + " %)"),
         ("gamma error", f(s.get("dgamma_deg"), ".3f") + " deg"),
         ("max q", f(s.get("max_q_pa", math.nan) / 1e3, ".2f") + " kPa"),

@@ -40,12 +40,56 @@ def resimulate_solution(sol: Solution) -> Solution:
     """A copy of sol with its re-simulation done (for callers that solved with options.resimulate off)."""
     cls = mode_of(sol.problem)
     if hasattr(cls, "resimulate"):   # a 3-DOF trajectory: re-flown on the launch plane the solve flew
-        model = cls(sol.problem)
-        az = sol.summary.get("launch_azimuth_deg")
-        if az is not None and math.isfinite(az):
-            model.set_azimuth(math.radians(az))
+        model = _on_flown_plane(cls(sol.problem), sol)
         return dataclasses.replace(sol, resim=model.resimulate(sol.trajectory))
     return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, cls.flown))
+
+
+def polish_solution(sol: Solution) -> Solution:
+    """A copy of sol with the margin polish done, for a solve(..., polish=False) that left it pending (the
+    explorer shows the network's path first); sol itself when none is pending. A re-simulation already done is
+    redone on the polished flight."""
+    pending = sol.pending_polish
+    if pending is None:
+        return sol
+    t0 = time.perf_counter()
+    model = make_model(sol.problem)
+    if pending.get("azimuth") is not None:   # the launch plane the solve flew, exactly
+        model.set_azimuth(pending["azimuth"])
+    polished = model.polish(pending["states"])
+    summary = dict(sol.summary, polish={} if polished is None else polished[1], polished=polished is not None)
+    if polished is None:
+        return dataclasses.replace(sol, summary=summary, pending_polish=None)
+    traj, figures = _flown(model, sol.problem, polished[0])
+    summary.update(figures, polish_time_s=time.perf_counter() - t0)
+    summary["total_time_s"] = sol.summary.get("total_time_s", 0.0) + summary["polish_time_s"]
+    out = dataclasses.replace(sol, trajectory=traj, summary=summary, message=sol.message + _polish_text(polished[1]),
+                              pending_polish=None)
+    if sol.resim.get("status") in ("off", None) or str(sol.resim.get("status", "")).startswith("pending"):
+        return out
+    return resimulate_solution(out)
+
+
+def _on_flown_plane(model: ArcModel, sol: Solution) -> ArcModel:
+    """model flying the launch plane sol flew (a rotating solve's azimuth after its trim)."""
+    az = sol.summary.get("launch_azimuth_deg")
+    if hasattr(model, "set_azimuth") and az is not None and math.isfinite(az):
+        model.set_azimuth(math.radians(az))
+    return model
+
+
+def _flown(model: ArcModel, problem: Problem, wp: dict) -> tuple[dict, dict]:
+    """(trajectory, its summary figures) of a path's waypoints."""
+    traj = model.trajectory(wp) if hasattr(model, "trajectory") else build_trajectory(problem, wp)
+    summary = terminal_figures(problem, traj, model.P)
+    if hasattr(model, "figures"):
+        summary.update(model.figures(traj))
+    return traj, summary
+
+
+def _polish_text(info: dict) -> str:
+    return (f"; the margin polish (the whole ascent's alpha corrected smoothly, ending at V_f on h_f) gained "
+            f"{info['gain_kg']:.1f} kg")
 
 
 def _ordinal(n: int) -> str:
@@ -61,14 +105,15 @@ def _refine(model, states, mi, opt):
     return out if within_tolerance(ev, eg, opt.speed_tolerance, opt.gamma_tolerance)[0] else None
 
 
-def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True) -> Solution:
+def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True, polish: bool = True) -> Solution:
     """Solve the layered network of `problem` and re-simulate the result.
 
     on_layer(j, p_j, reached_j) is called after each layer j = 0..n-1 (a 4-argument callback also gets the
     layer's state rows, whose columns are in solver.layout). cancel is a threading.Event checked between
     layers. Never raises for an unreachable goal: the status says what happened. With verdict (a mode
     that supports it), a goal that misses the tolerances is settled (solver.network.verdict): a finer grid's
-    solution, or status `unreachable` with the evidence in Solution.verdict.
+    solution, or status `unreachable` with the evidence in Solution.verdict. polish False leaves an optimal
+    path's margin polish pending (summary polish {"status": "pending"}): polish_solution does it later.
     """
     t0 = time.perf_counter()
     model = make_model(problem)
@@ -123,15 +168,11 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
         if trim.get("azimuth_trim_deg"):
             msg += (f"; launch azimuth trimmed by {trim['azimuth_trim_deg']:+.3f} deg (inclination error "
                     f"{trim['initial_error_deg']:+.3f} -> {trim['final_error_deg']:+.4f} deg)")
-    polished = model.polish(states) if status == "optimal" else None
+    pending = status == "optimal" and not polish and model.polishes(problem)
+    polished = model.polish(states) if status == "optimal" and polish else None
     if polished is not None:
-        msg += (f"; the margin polish (the whole ascent's alpha corrected smoothly, ending at V_f on h_f) gained "
-                f"{polished[1]['gain_kg']:.1f} kg")
-    wp = polished[0] if polished is not None else model.waypoints(states)
-    traj = model.trajectory(wp) if hasattr(model, "trajectory") else build_trajectory(problem, wp)
-    summary = terminal_figures(problem, traj, model.P)
-    if hasattr(model, "figures"):
-        summary.update(model.figures(traj))
+        msg += _polish_text(polished[1])
+    traj, summary = _flown(model, problem, polished[0] if polished is not None else model.waypoints(states))
     if status == "tolerance_not_met":
         msg += f" (V off by {100 * summary['dV_rel']:.2f} %, gamma off by {summary['dgamma_deg']:.2f} deg)"
     if not opt.resimulate:
@@ -151,10 +192,12 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True)
                    labels_reached=int(np.isfinite(labels).sum()), layers_done=len(layers), goal_layer=j,
                    goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]),
                    refined=refined is not None, refinement=refined[1] if refined is not None else {},
-                   polished=polished is not None, polish=polished[1] if polished is not None else {})
+                   polished=polished is not None,
+                   polish=polished[1] if polished is not None else ({"status": "pending"} if pending else {}))
     sol = Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
-                   labels=labels, parent=parent, positions=pos, path=ids, verdict=evidence)
+                   labels=labels, parent=parent, positions=pos, path=ids, verdict=evidence,
+                   pending_polish=dict(states=states, azimuth=getattr(model, "azimuth", None)) if pending else None)
     if verdict and model.diagnosable and status in ("tolerance_not_met", "infeasible"):
-        sol = settle(problem, sol, lambda p: solve(p, verdict=False), type(model))
+        sol = settle(problem, sol, lambda p: solve(p, verdict=False, polish=polish), type(model))
         sol.summary.update(total_time_s=time.perf_counter() - t0, verdict_time_s=time.perf_counter() - t0 - t_total)
     return sol

@@ -87,6 +87,11 @@ class ArcModel(abc.ABC):
         return False
 
     @classmethod
+    def polishes(cls, problem: Problem) -> bool:
+        """Whether an optimal solve is margin-polished (the `polish` method is on)."""
+        return False
+
+    @classmethod
     def grid_text(cls, problem: Problem) -> str:
         """The grid's size, for messages."""
         return f"{cls.layers(problem)} layers"

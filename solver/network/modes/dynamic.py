@@ -22,11 +22,12 @@ from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUN
                       S_V)
 from ..sweep import Layer
 from .base import ArcModel
+from .batched import Evaluations
 from .polish import POLISH_TAIL_POINTS, best_commands, hat_basis, polish_info
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
-                              REC_BETA, REC_GAMMA, REC_M, REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs,
-                              fly_arc, fly_to_speed)
+                              END_GAMMA, END_M, END_R, END_STATUS, END_T, END_V, N_END, REC_BETA, REC_GAMMA, REC_M,
+                              REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs, fly_arc, fly_to_speed, path_ends)
 SPEED_RANGE_PER_V_F = 1.6   # speed bins cover 0 .. this times the orbital speed V_f
 COARSEN_STEP = 1.5          # a crowded layer's bins widen by this factor at a time
 # A grid coarser than this tells little about reachability (the verdict's second grid stops here).
@@ -35,6 +36,7 @@ TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
 REFINE_GOOD_ENOUGH = 0.5      # stop refining once both terminal errors are within this fraction of their tolerance
+REFINE_FD_STEP = 1e-6         # rad (or weight), the refinement's finite-difference step
 
 
 def control_set(problem: Problem) -> np.ndarray:
@@ -59,20 +61,22 @@ def control_order(controls: np.ndarray) -> np.ndarray:
     return np.concatenate([pos, [-1], neg]).astype(np.int64)
 
 
-def terminal_fit(fly, x0: np.ndarray, bounds, span: float, mission, tolerances):
-    """The terminal refinement's bounded least squares (scipy): unknowns x from x0 within bounds; fly(x) gives
-    the label rows of the refined flight (None when an arc does not land). The residual is the last row's
-    speed and flight-path errors in tolerance units plus REFINE_REGULARISATION (x - x0) / span."""
+def terminal_fit(ends, x0: np.ndarray, bounds, span: float, mission, tolerances):
+    """The terminal refinement's bounded least squares (scipy): unknowns x from x0 within bounds; ends(X) gives
+    the path_ends rows (kernels_dynamic.END_*) of the refined flights of the unknowns' rows X (B, k), nan when
+    an arc does not land. The residual is the end's speed and flight-path errors in tolerance units plus
+    REFINE_REGULARISATION (x - x0) / span; its Jacobian flies the k forward differences in one batch.
+    Returns (scipy result, path flights)."""
     tol_v, tol_g = tolerances
+    lower, upper = bounds
 
-    def resid(x):
-        rows = fly(x)
-        reg = REFINE_REGULARISATION * (x - x0) / span
-        if rows is None:
-            return np.concatenate([[1e3, 1e3], reg])
-        e = rows[-1]
-        return np.concatenate([[(e[S_V] - mission.v_f) / mission.v_f / tol_v,
-                                (e[S_GAMMA] - mission.gamma_f) / tol_g], reg])
+    def residuals(X):
+        E = ends(X)
+        err = np.column_stack([(E[:, END_V] - mission.v_f) / mission.v_f / tol_v, (E[:, END_GAMMA] - mission.gamma_f) / tol_g])
+        err[~np.all(np.isfinite(err), axis=1)] = 1e3   # a flight that did not land
+        return np.hstack([err, REFINE_REGULARISATION * (X - x0[None, :]) / span])
+
+    ev = Evaluations(residuals, REFINE_FD_STEP, lower, upper)
 
     def good_enough(intermediate_result):
         # The fit only has to meet the tolerances; past half of them each iteration gains little (the
@@ -81,8 +85,9 @@ def terminal_fit(fly, x0: np.ndarray, bounds, span: float, mission, tolerances):
             raise StopIteration
 
     from scipy.optimize import least_squares
-    return least_squares(resid, x0, bounds=bounds, diff_step=1e-3, xtol=1e-6, ftol=1e-6,
-                         max_nfev=REFINE_MAX_EVALUATIONS, callback=good_enough)
+    fit = least_squares(ev.value, x0, jac=ev.jacobian, bounds=bounds, xtol=1e-6, ftol=1e-6,
+                        max_nfev=REFINE_MAX_EVALUATIONS, callback=good_enough)
+    return fit, ev.flights
 
 
 class DynamicModel(ArcModel):
@@ -94,10 +99,10 @@ class DynamicModel(ArcModel):
     layers_field = "layers"
     diagnosable = True
     flown = "attitude"   # the pitch attitude is linear in time between trajectory points
-    # No margin polish while dragging sliders: it costs 0.1-0.3 s a solve here, more than the sweep (the CLI and
-    # the documented grid polish; the explorer's "Vehicle file's network" button too).
+    # The explorer shows a solve before its margin polish (solve(..., polish=False)) and polishes it next
+    # (polish_solution), so the polish's 0.1-0.3 s do not delay the first result.
     interactive = {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0,
-                                   polish_knots=0)}
+                                   polish_knots=8)}
 
     @classmethod
     def describe(cls, problem: Problem) -> str:
@@ -124,6 +129,10 @@ class DynamicModel(ArcModel):
     @classmethod
     def refines(cls, problem: Problem) -> bool:
         return problem.dynamic.refine_arcs > 0
+
+    @classmethod
+    def polishes(cls, problem: Problem) -> bool:
+        return problem.dynamic.polish_knots > 0
 
     @classmethod
     def grid_text(cls, problem: Problem) -> str:
@@ -290,6 +299,14 @@ class DynamicModel(ArcModel):
         # starts from the nearest allowed value.
         x0 = np.clip(x0, -span, span)
         rec = np.zeros((0, N_REC))
+        start = np.ascontiguousarray(states[j0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA, S_THETA]])
+        radii = np.ascontiguousarray(self.radii[j0 + 1:])
+
+        def ends(X):
+            out = np.empty((X.shape[0], N_END))
+            path_ends(start, np.hstack([X, np.broadcast_to(coast, (X.shape[0], coast.size))]), radii, 0.0, self.P,
+                      *self.arc_tables, out)
+            return out
 
         def fly(x):
             rows = []
@@ -307,8 +324,8 @@ class DynamicModel(ArcModel):
                 rows.append(s)
             return np.array(rows)
 
-        fit = terminal_fit(fly, x0, (-span, span), span, mi, (tol_v, tol_g))
-        fit_x, evals = fit.x, fit.nfev
+        fit, evals = terminal_fit(ends, x0, (-span, span), span, mi, (tol_v, tol_g))
+        fit_x = fit.x
         rows = fly(fit_x)
         if rows is None:
             return None
@@ -336,16 +353,17 @@ class DynamicModel(ArcModel):
         radii = np.ascontiguousarray(self.radii[1:])
         no_rec = np.zeros((0, N_REC))
 
-        def end_of(cmd):
-            status, end, _ = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, no_rec)
-            return (end[0], end[4], end[2]) if status == ARC_LANDED else None
+        def ends(C):
+            out = np.empty((C.shape[0], N_END))
+            path_ends(start, C, radii, mi.v_f, self.P, *self.arc_tables, out)
+            return out
 
         base = states[1:, S_ALPHA].copy()
-        found = best_commands(base, basis, self.problem.constraints.alpha_max, end_of, self.radii[-1], mi.gamma_f,
+        found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
                               self.problem.tolerances[1], states[-1, S_T])
         if found is None:
             return None
-        cmd, fit = found
+        cmd, fit, flights = found
         rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
         status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)
         gain = end[3] - states[-1, S_M]
@@ -361,7 +379,7 @@ class DynamicModel(ArcModel):
             s[:6], s[S_THETA], s[S_ALPHA], s[S_CTRL] = res[FA_STATE], res[FA_THETA], cmd[j - 1], CTRL_CONTINUOUS
             rows.append(s)
         wp = self.waypoints(np.array(rows), tail=(rec[:n_tail], cmd[-1]))
-        return wp, polish_info(fit, basis.shape[1], gain, end[4] - self.radii[-1], end[2] - mi.gamma_f, cmd - base)
+        return wp, polish_info(fit, flights, basis.shape[1], gain, end[4] - self.radii[-1], end[2] - mi.gamma_f, cmd - base)
 
     def waypoints(self, states: np.ndarray, tail=None) -> dict:
         """Replay the path's arcs step by step (the same integrator), so the trajectory is the flight itself.

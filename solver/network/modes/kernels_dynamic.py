@@ -178,6 +178,14 @@ def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
     return ARC_TOO_LONG, t, V, g, m, r, b, th, qa_max, a0, n, all_up, all_down
 
 
+@njit(**NUMBA_OPTS)
+def coasting(t, r, P):
+    """True for a label after stage-2 burnout above dynamic.high_altitude: no thrust and (almost) no air, so the
+    commanded alpha no longer steers and every control flies the same arc (to drag at the parts-per-million
+    level). The sweeps fly its first control (alpha 0, the least drag) and count the others as duplicates."""
+    return t >= P[P_T2] and r - P[P_R0] >= P[P_H_HIGH]
+
+
 @njit(**PAR_OPTS)
 def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, status, P, fa, aa, am, acl, acd):
     """Fly every (label, control) pair of a layer; cand[a] gets the landed state of arc a = label*nc + c.
@@ -314,3 +322,29 @@ def fly_to_speed(start, commands, radii, v_target, P, fa, aa, am, acl, acd, rec)
             return ARC_LANDED, s, n
     s[0], s[1], s[2], s[3], s[4], s[5], s[6] = t, V, g, m, r, b, th
     return ARC_TOO_LONG, s, n
+
+
+# Columns of path_ends' output: the end of each command sequence's flight (nan when it failed).
+END_STATUS, END_T, END_V, END_GAMMA, END_R, END_M = range(6)
+N_END = 6
+
+
+@njit(**PAR_OPTS)
+def path_ends(start, commands, radii, v_target, P, fa, aa, am, acl, acd, out):
+    """The ends of many flights from one start, one a row of commands (B, N), in parallel: to radii[N-1] along
+    the layers (fly_path) when v_target <= 0, else to the speed event (fly_to_speed). out (B, N_END): status,
+    t, V, gamma, r, m (nan when the status is not ARC_LANDED). What the refinement's and the polish's finite
+    differences need, without a Python call per arc."""
+    no_rec = np.zeros((0, N_REC))
+    for b in prange(commands.shape[0]):
+        if v_target > 0.0:
+            status, s, _ = fly_to_speed(start, commands[b], radii, v_target, P, fa, aa, am, acl, acd, no_rec)
+        else:
+            status, _, s, _ = fly_path(start, commands[b], radii, P, fa, aa, am, acl, acd)
+        out[b, END_STATUS] = status
+        ok = status == ARC_LANDED
+        out[b, END_T] = s[0] if ok else math.nan
+        out[b, END_V] = s[1] if ok else math.nan
+        out[b, END_GAMMA] = s[2] if ok else math.nan
+        out[b, END_R] = s[4] if ok else math.nan
+        out[b, END_M] = s[3] if ok else math.nan

@@ -31,7 +31,8 @@ from ...model.rotating_eom import (CTL_THETA, D_ALPHA, D_ALPHA_TOTAL, D_Q, D_SID
 from ..layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_HEADING, S_M, S_QALPHA, S_R, S_T, S_THETA,
                       S_V, S_XTRACK)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG, ARC_DUPLICATE,
-                              LAND_TOL_M, LIMIT_SLACK, SPEED_EVENT_ITERATIONS, SPEED_EVENT_TOL_M_S, TRACK_FRACTION)
+                              END_GAMMA, END_M, END_R, END_STATUS, END_T, END_V, LAND_TOL_M, coasting, LIMIT_SLACK,
+                              SPEED_EVENT_ITERATIONS, SPEED_EVENT_TOL_M_S, TRACK_FRACTION)
 
 ARC_BACKWARD = 6      # landed flying backwards in the launch plane (gamma_p beyond BACKWARD_GAMMA_P): another orbit
 BACKWARD_GAMMA_P = 0.5 * math.pi + 5.0 * math.pi / 180.0   # rad; near-vertical flight may lean back a little
@@ -307,7 +308,8 @@ def fly_arc_rot(t, y0, th, ac, r_next, P, fa, aa, am, acl, acd, yout, rec):
 
 @njit(**PAR_OPTS)
 def rotating_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, status, P, geo, fa, aa, am, acl, acd):
-    """Fly every (label, control) pair of a layer, as kernels_dynamic.dynamic_arcs, with the 3-DOF arcs."""
+    """Fly every (label, control) pair of a layer, as kernels_dynamic.dynamic_arcs, with the 3-DOF arcs (a coasting
+    label's first control alone, kernels_dynamic.coasting)."""
     nc = controls.shape[0]
     for k in prange(n_prev):
         rec = np.zeros((0, N_RREC))
@@ -318,10 +320,11 @@ def rotating_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, st
         base = alpha_program(s[S_T], P) if on_program else 0.0
         saturated = False
         upward = True
+        coast = coasting(s[S_T], s[S_R], P)
         for oi in range(order.shape[0]):
             c = order[oi]
             if c < 0:
-                saturated = False
+                saturated = coast
                 upward = False
                 continue
             a = k * nc + c
@@ -331,7 +334,7 @@ def rotating_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, st
             ac = base + controls[c]
             res = fly_arc_rot(s[S_T], y0, s[S_THETA], ac, r_next, P, fa, aa, am, acl, acd, y, rec)
             status[a] = res[FR_STATUS]
-            saturated = res[FR_SAT_UP] if upward else res[FR_SAT_DOWN]
+            saturated = coast or (res[FR_SAT_UP] if upward else res[FR_SAT_DOWN])
             o = cand[a]
             encode(res[FR_T], y, P, geo, o)
             o[S_THETA] = res[FR_THETA]
@@ -463,3 +466,45 @@ def fly_to_speed_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl,
         if hit:
             return ARC_LANDED, t, th, n
     return ARC_TOO_LONG, t, th, n
+
+
+@njit(**NUMBA_OPTS)
+def fly_path_rot(t0, y0, th0, commands, radii, P, fa, aa, am, acl, acd, yout):
+    """Arcs k = 0..N-1 under commands[k] from (t0, y0, th0) up to radii[k]; the end state goes to yout.
+    Returns (status of the first arc that did not land or ARC_LANDED, t, theta)."""
+    for i in range(N_STATE):
+        yout[i] = y0[i]
+    t, th = t0, th0
+    no_rec = np.zeros((0, N_RREC))
+    ytmp = np.empty(N_STATE)
+    for k in range(commands.shape[0]):
+        res = fly_arc_rot(t, yout, th, commands[k], radii[k], P, fa, aa, am, acl, acd, ytmp, no_rec)
+        if res[FR_STATUS] != ARC_LANDED:
+            return res[FR_STATUS], t, th
+        for i in range(N_STATE):
+            yout[i] = ytmp[i]
+        t, th = res[FR_T], res[FR_THETA]
+    return ARC_LANDED, t, th
+
+
+@njit(**PAR_OPTS)
+def path_ends_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, out):
+    """kernels_dynamic.path_ends with the 3-DOF arcs: the ends of many flights from (t0, y0, th0), one a row of
+    commands, in parallel; V and gamma inertial (as the labels' S_V, S_GAMMA)."""
+    no_rec = np.zeros((0, N_RREC))
+    for b in prange(commands.shape[0]):
+        y = np.empty(N_STATE)
+        if v_target > 0.0:
+            status, t, _, _ = fly_to_speed_rot(t0, y0, th0, commands[b], radii, v_target, P, fa, aa, am, acl, acd,
+                                               y, no_rec)
+        else:
+            status, t, _ = fly_path_rot(t0, y0, th0, commands[b], radii, P, fa, aa, am, acl, acd, y)
+        out[b, END_STATUS] = status
+        R = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+        V = _speed(y)
+        ok = status == ARC_LANDED
+        out[b, END_T] = t if ok else math.nan
+        out[b, END_V] = V if ok else math.nan
+        out[b, END_GAMMA] = math.asin((y[0] * y[3] + y[1] * y[4] + y[2] * y[5]) / (R * V)) if ok else math.nan
+        out[b, END_R] = R if ok else math.nan
+        out[b, END_M] = y[6] if ok else math.nan

@@ -11,6 +11,9 @@ from typing import Callable
 
 import numpy as np
 
+from .batched import Evaluations
+from .kernels_dynamic import ARC_LANDED, END_GAMMA, END_R, END_STATUS, END_T
+
 POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs/MODES.md)
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
 POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients
@@ -46,56 +49,49 @@ def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
     return np.clip(commands, -lim, lim)
 
 
-def best_commands(base: np.ndarray, basis: np.ndarray, span: float, end_of: Callable, r_top: float,
+def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callable, r_top: float,
                   gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS):
-    """(commands, SLSQP result) of the earliest acceptable end found, or None.
+    """(commands, SLSQP result, path flights) of the earliest acceptable end found, or None.
 
-    end_of(commands) -> None (the flight failed) or (t_end, r_end, gamma_end). Acceptable: within
-    POLISH_ALTITUDE_TOL_M of r_top, POLISH_GAMMA_FRACTION of the gamma tolerance, and earlier than t_ref (the
-    unpolished path's end). Every flight tried is a candidate: SLSQP's last iterate need not be one.
+    ends(C) -> the path_ends rows (kernels_dynamic.END_*) of the flights to the speed event of the command
+    rows C (B, arcs). Acceptable: within POLISH_ALTITUDE_TOL_M of r_top, POLISH_GAMMA_FRACTION of the gamma
+    tolerance, and earlier than t_ref (the unpolished path's end). Every flight tried, the finite
+    differences' too, is a candidate: SLSQP's last iterate need not be one.
     """
     from scipy.optimize import least_squares, minimize
     k = basis.shape[1]
-    memo: dict = {}
     best = [t_ref, None]
 
-    def commands(c):
-        return np.clip(base + basis @ c, -span, span)
+    def values(X):   # (end time, h - h_f per km, gamma - gamma_f per tolerance) of each row of weights
+        E = ends(np.clip(base[None, :] + X @ basis.T, -span, span))
+        ok = E[:, END_STATUS] == ARC_LANDED
+        F = np.column_stack([E[:, END_T], (E[:, END_R] - r_top) / 1e3, (E[:, END_GAMMA] - gamma_f) / tol_g])
+        F[~ok] = (t_ref + 100.0, -10.0, -10.0)
+        good = ok & (np.abs(F[:, 1]) * 1e3 <= POLISH_ALTITUDE_TOL_M) & (np.abs(F[:, 2]) <= POLISH_GAMMA_FRACTION)
+        for i in np.flatnonzero(good):
+            if F[i, 0] < best[0]:
+                best[:] = [F[i, 0], X[i].copy()]
+        return F
 
-    def flight(c):
-        key = c.tobytes()
-        if key not in memo:
-            memo.clear()
-            memo[key] = end = end_of(commands(c))
-            if end is not None and acceptable(end) and end[0] < best[0]:
-                best[:] = [end[0], c.copy()]
-        return memo[key]
-
-    def acceptable(end):
-        return abs(end[1] - r_top) <= POLISH_ALTITUDE_TOL_M and abs(end[2] - gamma_f) <= POLISH_GAMMA_FRACTION * tol_g
-
-    def end_time(c):
-        end = flight(c)
-        return t_ref + 100.0 if end is None else end[0]
-
-    def misses(c):   # h - h_f per km and gamma - gamma_f per tolerance at the end
-        end = flight(c)
-        return np.array([-10.0, -10.0]) if end is None else np.array([(end[1] - r_top) / 1e3, (end[2] - gamma_f) / tol_g])
-
-    fit = minimize(end_time, np.zeros(k), method="SLSQP", bounds=[(-span, span)] * k,
-                   constraints=[dict(type="eq", fun=misses)],
-                   options=dict(maxiter=max_iterations, ftol=1e-6, eps=POLISH_FD_STEP))
-    end = flight(fit.x)
-    if end is None or not acceptable(end):
+    ev = Evaluations(values, POLISH_FD_STEP, -span, span)
+    fit = minimize(lambda c: ev.value(c)[0], np.zeros(k), jac=lambda c: ev.jacobian(c)[0], method="SLSQP",
+                   bounds=[(-span, span)] * k,
+                   constraints=[dict(type="eq", fun=lambda c: ev.value(c)[1:], jac=lambda c: ev.jacobian(c)[1:])],
+                   options=dict(maxiter=max_iterations, ftol=1e-6))
+    F = ev.value(fit.x)
+    if not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M and abs(F[2]) <= POLISH_GAMMA_FRACTION):
         # SLSQP stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.
         scale = np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION])
-        least_squares(lambda c: misses(c) * scale, fit.x, diff_step=POLISH_FD_STEP,
+        least_squares(lambda c: ev.value(c)[1:] * scale, fit.x, jac=lambda c: ev.jacobian(c)[1:] * scale[:, None],
                       max_nfev=POLISH_RESTORE_EVALUATIONS, bounds=(-span, span))
-    return None if best[1] is None else (commands(best[1]), fit)
+    if best[1] is None:
+        return None
+    return np.clip(base + basis @ best[1], -span, span), fit, ev.flights
 
 
-def polish_info(fit, knots: int, gain_kg: float, dr_m: float, dgamma_rad: float, change: np.ndarray) -> dict:
+def polish_info(fit, flights: int, knots: int, gain_kg: float, dr_m: float, dgamma_rad: float,
+                change: np.ndarray) -> dict:
     """The summary's `polish` entry."""
-    return dict(knots=int(knots), gain_kg=float(gain_kg), iterations=int(fit.nit), path_flights=int(fit.nfev),
+    return dict(knots=int(knots), gain_kg=float(gain_kg), iterations=int(fit.nit), path_flights=int(flights),
                 converged=bool(fit.success), end_altitude_error_m=float(dr_m),
                 end_gamma_error_deg=float(np.degrees(dgamma_rad)), max_change_deg=float(np.degrees(np.max(np.abs(change)))))

@@ -32,10 +32,10 @@ from ..layout import (NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALP
                       S_XTRACK)
 from ..sweep import Layer, terminal_errors, within_tolerance
 from .dynamic import DynamicModel, gamma_bins, terminal_fit
-from .kernels_dynamic import ARC_DESCENDS, ARC_LANDED, ARC_TOO_LONG, CTRL_CONTINUOUS
+from .kernels_dynamic import ARC_DESCENDS, ARC_LANDED, ARC_TOO_LONG, CTRL_CONTINUOUS, N_END
 from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_RREC, RR_T,
-                               RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, plane_gamma,
-                               relative_motion, rotating_arcs)
+                               RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, path_ends_rot,
+                               plane_gamma, relative_motion, rotating_arcs)
 from .polish import POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, best_commands, hat_basis, live_commands, polish_info
 
 #: How labels are binned (measured: docs/MODES.md): "plane" by (gamma_b, V inertial), gamma_b the in-plane
@@ -71,8 +71,11 @@ class RotatingModel(DynamicModel):
     dynamics = ("rotating",)
     # (r, beta, the angle out of the launch plane, t): enough to place a label in ECI (kernels_rotating.decode)
     position_columns = (S_R, S_BETA, S_XTRACK, S_T)
-    # A 3-D arc costs some 6x a planar one: the explorer's preset is smaller than the planar mode's.
-    interactive = {"dynamic": dict(layers=30, gamma_bins=64, n_controls=7, max_labels=150, dt_max=1.0, dt_max_high=4.0)}
+    # A 3-D arc costs some 6x a planar one: the explorer's preset is smaller than the planar mode's, and takes
+    # the long steps from 80 km up (measured, docs/MODES.md: the sweep 0.35-0.40 -> 0.25-0.30 s, the re-simulated
+    # end unchanged to 0.01 m/s and 2.5 m); the explorer polishes after showing the network's path.
+    interactive = {"dynamic": dict(layers=30, gamma_bins=64, n_controls=7, max_labels=150, dt_max=1.0, dt_max_high=4.0,
+                                   high_altitude=80e3, polish_knots=8)}
 
     @classmethod
     def describe(cls, problem: Problem) -> str:
@@ -217,17 +220,29 @@ class RotatingModel(DynamicModel):
         def commands(c):
             return np.clip(base + basis @ c, -span, span)
 
-        def fly(c):
-            return self.fly_commands(states[j0], np.concatenate([commands(c), coast]), j0)
+        y0, radii = self.decode_state(states[j0]), np.ascontiguousarray(self.radii[j0 + 1:])
 
-        fit = terminal_fit(fly, np.zeros(k), (-2 * span, 2 * span), span, mi, (tol_v, tol_g))
-        rows = fly(fit.x)
+        def ends(X):
+            C = np.hstack([np.clip(base[None, :] + X @ basis.T, -span, span), np.broadcast_to(coast, (X.shape[0], coast.size))])
+            return self.path_ends(states[j0, S_T], y0, states[j0, S_THETA], C, radii, 0.0)
+
+        fit, flights = terminal_fit(ends, np.zeros(k), (-2 * span, 2 * span), span, mi, (tol_v, tol_g))
+        rows = self.fly_commands(states[j0], np.concatenate([commands(fit.x), coast]), j0)
         if rows is None:
             return None
         out = states.copy()
         out[j0 + 1:] = rows
         return out, dict(arcs=int(N), knots=int(k), max_change_deg=float(np.degrees(np.max(np.abs(commands(fit.x) - base)))),
-                         path_flights=int(fit.nfev))
+                         path_flights=int(flights))
+
+    def path_ends(self, t0: float, y0: np.ndarray, th0: float, commands: np.ndarray, radii: np.ndarray,
+                  v_target: float) -> np.ndarray:
+        """kernels_rotating.path_ends_rot: the ends (END_* columns) of the flights of the command rows from
+        (t0, y0, th0), to radii[-1] (v_target 0) or to the inertial speed v_target."""
+        out = np.empty((commands.shape[0], N_END))
+        path_ends_rot(float(t0), np.ascontiguousarray(y0, dtype=float), float(th0), np.ascontiguousarray(commands, dtype=float),
+                      radii, v_target, self.P, *self.arc_tables, out)
+        return out
 
     def polish(self, states: np.ndarray):
         """The margin polish (solver.network.modes.polish) with the 3-DOF arcs: the commands after the vertical rise
@@ -242,22 +257,17 @@ class RotatingModel(DynamicModel):
         t0, th0 = float(states[0, S_T]), float(states[0, S_THETA])
         y0 = self.decode_state(states[0])
         radii = np.ascontiguousarray(self.radii[1:])
-        no_rec = np.zeros((0, N_RREC))
         y = np.empty(N_STATE)
 
-        def end_of(cmd):
-            status, t, _, _ = fly_to_speed_rot(t0, y0, th0, cmd, radii, mi.v_f, self.P, *self.arc_tables, y, no_rec)
-            if status != ARC_LANDED:
-                return None
-            R = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
-            return t, R, math.asin(float(np.dot(y[:3], y[3:6])) / (R * math.sqrt(float(np.dot(y[3:6], y[3:6])))))
+        def ends(C):
+            return self.path_ends(t0, y0, th0, C, radii, mi.v_f)
 
         base = live_commands(states[1:, S_ALPHA], self.problem.constraints.alpha_max)
-        found = best_commands(base, basis, self.problem.constraints.alpha_max, end_of, self.radii[-1], mi.gamma_f,
+        found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
                               self.problem.tolerances[1], states[-1, S_T], POLISH_MAX_ITERATIONS_3D)
         if found is None:
             return None
-        cmd, fit = found
+        cmd, fit, flights = found
         rec = np.zeros((POLISH_TAIL_POINTS, N_RREC))
         status, t_end, _, n_tail = fly_to_speed_rot(t0, y0, th0, cmd, radii, mi.v_f, self.P, *self.arc_tables, y, rec)
         gain = y[6] - states[-1, S_M]
@@ -271,7 +281,7 @@ class RotatingModel(DynamicModel):
             return None
         wp = self.waypoints(np.vstack([states[:1], rows]), tail=(rec[:n_tail], cmd[-1]))
         R = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
-        return wp, polish_info(fit, basis.shape[1], gain, R - self.radii[-1], end_row[S_GAMMA] - mi.gamma_f, cmd - base)
+        return wp, polish_info(fit, flights, basis.shape[1], gain, R - self.radii[-1], end_row[S_GAMMA] - mi.gamma_f, cmd - base)
 
     # -------------------------------------------------------------- the inclination: azimuth trim
     def inclination_error(self, row: np.ndarray) -> float:

@@ -124,7 +124,7 @@ def test_trajectory_is_continuous_flight(default_dynamic):
 
 
 # Pinned because it refines: on this grid the closest top label misses both tolerances (V by +1.79 %, gamma by
-# +0.71 deg) and refining its last 10 arcs meets them (dV_rel +0.00145, dgamma +0.234 deg, 25 path flights, largest
+# +0.71 deg) and refining its last 10 arcs meets them (dV_rel +0.00145, dgamma +0.234 deg, largest
 # change 4.97 deg); ~1.2 s for both solves. Chosen over the explorer's interactive grid (50 layers, 96 bins, 11 controls,
 # steps 0.75 s / 4 s), which refines too but misses unrefined by only 0.014 deg of gamma, and stops refining
 # at 92 gamma bins; this one still refines at 60 or 68 bins and at dt_max 0.45 or 0.55 s.
@@ -144,7 +144,7 @@ def test_terminal_refinement_on_a_coarse_grid():
     assert 0 < s["refinement"]["arcs"] <= prob.dynamic.refine_arcs
     assert s["refinement"]["max_change_deg"] <= 20.0
     # It stops once both errors are inside half their tolerances, not at the least-squares optimum.
-    assert s["refinement"]["path_flights"] < REFINE_MAX_EVALUATIONS
+    assert s["refinement"]["evaluations"] < REFINE_MAX_EVALUATIONS
     assert abs(s["dV_rel"]) <= REFINE_GOOD_ENOUGH * 0.005 and abs(s["dgamma_deg"]) <= REFINE_GOOD_ENOUGH * 0.5
     # The refined trajectory is still flight: the re-simulation agrees, and the q*alpha limit holds.
     r = sol.resim

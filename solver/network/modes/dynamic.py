@@ -332,7 +332,7 @@ class DynamicModel(ArcModel):
         out = states.copy()
         out[j0 + 1:] = rows
         info = dict(arcs=int(N), max_change_deg=float(np.degrees(np.max(np.abs(fit_x - x0)))),
-                    path_flights=int(evals))
+                    evaluations=int(fit.nfev), path_flights=int(evals))
         return out, info
 
     def polish(self, states: np.ndarray):

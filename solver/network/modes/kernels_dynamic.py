@@ -34,6 +34,9 @@ TRACK_FRACTION = 0.995  # the attitude aims the commanded alpha this far inside 
 LIMIT_SLACK = 1e-3    # relative excess over the limit an RK4 evaluation may show before the arc is pruned
 SPEED_EVENT_TOL_M_S = 1e-3   # the margin polish's flight ends this close to V_f
 SPEED_EVENT_ITERATIONS = 6
+# A coast's RK4 steps against dt_max_high: 12 s at the default 4 s. RK4 on a Kepler arc at 150 km, 1200 s: 3.8 mm
+# off a 0.25 s reference with 12 s steps (0.05 mm with 4 s); the coasts of the default ascent take some 1000 s.
+COAST_STEP_FACTOR = 3.0
 
 # Fields of fly_arc's result tuple.
 (FA_STATUS, FA_T, FA_V, FA_GAMMA, FA_M, FA_R, FA_BETA, FA_THETA, FA_QA_MAX, FA_ALPHA0, FA_STEPS, FA_SAT_UP,
@@ -108,6 +111,15 @@ def attitude_step(V, g, m, r, b, th, ac, dt, hold, w_back, st, P, fa, aa, am, ac
 
 
 @njit(**NUMBA_OPTS)
+def coasting(t, r, P):
+    """True at time t, radius r after stage-2 burnout above dynamic.high_altitude: no thrust and (almost) no air.
+    The commanded alpha no longer steers, so every control flies the same arc (to drag at the parts-per-million
+    level): the sweeps fly a coasting label's first control (alpha 0, the least drag) and count the others as
+    duplicates. And the flight is a Kepler arc: its steps are COAST_STEP_FACTOR x dt_max_high long."""
+    return t >= P[P_T2] and r - P[P_R0] >= P[P_H_HIGH]
+
+
+@njit(**NUMBA_OPTS)
 def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
     """Fly under commanded alpha ac from (t, V, g, m, r, b, theta) until r = r_next.
 
@@ -119,6 +131,8 @@ def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
     t_hold, t1, t2 = P[P_HOLD_END], P[P_T1], P[P_T2]
     # Above the sensible atmosphere the flight is smooth (thrust and gravity): longer steps keep RK4 accurate.
     dtmax = P[P_DTMAX_HIGH] if r - P[P_R0] > P[P_H_HIGH] else P[P_DTMAX]
+    if coasting(t, r, P):
+        dtmax *= COAST_STEP_FACTOR
     qa_max = 0.0
     a0 = th - g
     nrec = rec.shape[0]
@@ -176,14 +190,6 @@ def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
             rec[n, REC_R], rec[n, REC_BETA], rec[n, REC_THETA] = r, b, th
         n += 1
     return ARC_TOO_LONG, t, V, g, m, r, b, th, qa_max, a0, n, all_up, all_down
-
-
-@njit(**NUMBA_OPTS)
-def coasting(t, r, P):
-    """True for a label after stage-2 burnout above dynamic.high_altitude: no thrust and (almost) no air, so the
-    commanded alpha no longer steers and every control flies the same arc (to drag at the parts-per-million
-    level). The sweeps fly its first control (alpha 0, the least drag) and count the others as duplicates."""
-    return t >= P[P_T2] and r - P[P_R0] >= P[P_H_HIGH]
 
 
 @njit(**PAR_OPTS)

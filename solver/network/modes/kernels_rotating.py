@@ -31,7 +31,8 @@ from ...model.rotating_eom import (CTL_THETA, D_ALPHA, D_ALPHA_TOTAL, D_Q, D_SID
 from ..layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_HEADING, S_M, S_QALPHA, S_R, S_T, S_THETA,
                       S_V, S_XTRACK)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG, ARC_DUPLICATE,
-                              END_GAMMA, END_M, END_R, END_STATUS, END_T, END_V, LAND_TOL_M, coasting, LIMIT_SLACK,
+                              COAST_STEP_FACTOR, END_GAMMA, END_M, END_R, END_STATUS, END_T, END_V, LAND_TOL_M,
+                              LIMIT_SLACK, coasting,
                               SPEED_EVENT_ITERATIONS, SPEED_EVENT_TOL_M_S, TRACK_FRACTION)
 
 ARC_BACKWARD = 6      # landed flying backwards in the launch plane (gamma_p beyond BACKWARD_GAMMA_P): another orbit
@@ -232,6 +233,8 @@ def fly_arc_rot(t, y0, th, ac, r_next, P, fa, aa, am, acl, acd, yout, rec):
         y[i] = y0[i]
     R = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
     dtmax = P[P_DTMAX_HIGH] if R - P[P_R0] > P[P_H_HIGH] else P[P_DTMAX]
+    if coasting(t, R, P):
+        dtmax *= COAST_STEP_FACTOR
     qa_max = 0.0
     a0 = math.nan
     nrec = rec.shape[0]

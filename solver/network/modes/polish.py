@@ -18,7 +18,7 @@ POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
 POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients
 POLISH_ALTITUDE_TOL_M = 1.0   # m: a polished end farther than this from the target altitude is not kept
-POLISH_GAMMA_FRACTION = 0.01  # ... nor one off in gamma by more than this fraction of the tolerance
+POLISH_GAMMA_FRACTION = 0.02  # ... nor one off in gamma by more than this fraction of the tolerance
 POLISH_RESTORE_EVALUATIONS = 60  # least-squares evaluations that bring SLSQP's last point onto the end conditions
 POLISH_TAIL_POINTS = 4096     # points recorded on the polished flight's last segment, at most
 LIVE_FRACTION = 0.99          # of alpha_max: inside the kernels' aim (TRACK_FRACTION = 0.995 of the limit)

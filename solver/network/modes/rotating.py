@@ -233,7 +233,7 @@ class RotatingModel(DynamicModel):
         out = states.copy()
         out[j0 + 1:] = rows
         return out, dict(arcs=int(N), knots=int(k), max_change_deg=float(np.degrees(np.max(np.abs(commands(fit.x) - base)))),
-                         path_flights=int(flights))
+                         evaluations=int(fit.nfev), path_flights=int(flights))
 
     def path_ends(self, t0: float, y0: np.ndarray, th0: float, commands: np.ndarray, radii: np.ndarray,
                   v_target: float) -> np.ndarray:

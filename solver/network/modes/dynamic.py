@@ -36,7 +36,11 @@ TIE_BREAK_PER_S = 1e-9      # label units per second of arrival time
 REFINE_REGULARISATION = 1e-2  # terminal refinement: weight of alpha changes (per control span) vs errors (per tolerance)
 REFINE_MAX_EVALUATIONS = 40   # least-squares iterations at most (each differences every refined arc)
 REFINE_GOOD_ENOUGH = 0.5      # stop refining once both terminal errors are within this fraction of their tolerance
-REFINE_FD_STEP = 1e-6         # rad (or weight), the refinement's finite-difference step
+# The refinement's forward-difference steps (measured: docs/MODES.md): 1e-4 rad on an arc's own alpha (planar: at
+# 1e-6 the fits on family member 02 stalled and its polish then found nothing), 1e-6 on a hat weight, which moves
+# a sixth of the whole 3-D ascent (at 1e-3 the residual curves within the step and the fits stalled).
+REFINE_FD_STEP = 1e-4
+REFINE_FD_STEP_3D = 1e-6
 
 
 def control_set(problem: Problem) -> np.ndarray:
@@ -61,11 +65,11 @@ def control_order(controls: np.ndarray) -> np.ndarray:
     return np.concatenate([pos, [-1], neg]).astype(np.int64)
 
 
-def terminal_fit(ends, x0: np.ndarray, bounds, span: float, mission, tolerances):
+def terminal_fit(ends, x0: np.ndarray, bounds, span: float, mission, tolerances, step: float = REFINE_FD_STEP):
     """The terminal refinement's bounded least squares (scipy): unknowns x from x0 within bounds; ends(X) gives
     the path_ends rows (kernels_dynamic.END_*) of the refined flights of the unknowns' rows X (B, k), nan when
     an arc does not land. The residual is the end's speed and flight-path errors in tolerance units plus
-    REFINE_REGULARISATION (x - x0) / span; its Jacobian flies the k forward differences in one batch.
+    REFINE_REGULARISATION (x - x0) / span; its Jacobian flies the k forward differences (of `step`) in one batch.
     Returns (scipy result, path flights)."""
     tol_v, tol_g = tolerances
     lower, upper = bounds
@@ -76,7 +80,7 @@ def terminal_fit(ends, x0: np.ndarray, bounds, span: float, mission, tolerances)
         err[~np.all(np.isfinite(err), axis=1)] = 1e3   # a flight that did not land
         return np.hstack([err, REFINE_REGULARISATION * (X - x0[None, :]) / span])
 
-    ev = Evaluations(residuals, REFINE_FD_STEP, lower, upper)
+    ev = Evaluations(residuals, step, lower, upper)
 
     def good_enough(intermediate_result):
         # The fit only has to meet the tolerances; past half of them each iteration gains little (the

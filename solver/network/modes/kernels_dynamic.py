@@ -199,7 +199,8 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
     order lists the control indices outward from alpha = 0, first the non-negative ones ascending, then
     (after a -1) the negative ones descending. Once an arc was saturated throughout in the direction of
     the walk (at the alpha / q*alpha limit or at the pitch-rate limit), the more extreme controls fly the
-    same arc; they are marked ARC_DUPLICATE instead of being flown again. With on_program, a control is
+    same arc; they are marked ARC_DUPLICATE instead of being flown again, as are all but the first control of a
+    coasting label (coasting). With on_program, a control is
     an offset added to the eq 9 alpha program at the arc's start time.
     """
     nc = controls.shape[0]
@@ -209,10 +210,11 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
         base = alpha_program(s[S_T], P) if on_program else 0.0
         saturated = False
         upward = True
+        coast = coasting(s[S_T], s[S_R], P)
         for oi in range(order.shape[0]):
             c = order[oi]
             if c < 0:
-                saturated = False
+                saturated = coast
                 upward = False
                 continue
             a = k * nc + c
@@ -223,7 +225,7 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
             res = fly_arc(s[S_T], s[S_V], s[S_GAMMA], s[S_M], s[S_R], s[S_BETA], s[S_THETA], ac, r_next, P,
                           fa, aa, am, acl, acd, rec)
             status[a] = res[FA_STATUS]
-            saturated = res[FA_SAT_UP] if upward else res[FA_SAT_DOWN]
+            saturated = coast or (res[FA_SAT_UP] if upward else res[FA_SAT_DOWN])
             o = cand[a]
             o[S_T], o[S_V], o[S_GAMMA] = res[FA_T], res[FA_V], res[FA_GAMMA]
             o[S_M], o[S_R], o[S_BETA] = res[FA_M], res[FA_R], res[FA_BETA]

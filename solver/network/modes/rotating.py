@@ -31,7 +31,7 @@ from ...model.trajectory import ROTATING_EXTRA_COLUMNS  # noqa: F401  (documents
 from ..layout import (NS, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_QALPHA, S_M, S_R, S_T, S_THETA, S_V,
                       S_XTRACK)
 from ..sweep import Layer, terminal_errors, within_tolerance
-from .dynamic import DynamicModel, gamma_bins, terminal_fit
+from .dynamic import REFINE_FD_STEP_3D, DynamicModel, gamma_bins, terminal_fit
 from .kernels_dynamic import ARC_DESCENDS, ARC_LANDED, ARC_TOO_LONG, CTRL_CONTINUOUS, N_END
 from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_RREC, RR_T,
                                RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, path_ends_rot,
@@ -226,7 +226,7 @@ class RotatingModel(DynamicModel):
             C = np.hstack([np.clip(base[None, :] + X @ basis.T, -span, span), np.broadcast_to(coast, (X.shape[0], coast.size))])
             return self.path_ends(states[j0, S_T], y0, states[j0, S_THETA], C, radii, 0.0)
 
-        fit, flights = terminal_fit(ends, np.zeros(k), (-2 * span, 2 * span), span, mi, (tol_v, tol_g))
+        fit, flights = terminal_fit(ends, np.zeros(k), (-2 * span, 2 * span), span, mi, (tol_v, tol_g), REFINE_FD_STEP_3D)
         rows = self.fly_commands(states[j0], np.concatenate([commands(fit.x), coast]), j0)
         if rows is None:
             return None

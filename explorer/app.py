@@ -58,12 +58,13 @@ def solve_robust(problem: Problem, on_layer=None, cancel=None):
     return dataclasses.replace(sol, problem=problem, resim={"status": RESIM_PENDING})
 
 
-def finish_solution(sol):
+def finish_solution(sol, superseded=None):
     """The margin polish and the re-simulation of a solution solve_robust returned; a failure is reported,
-    never raised (the network's trajectory stays)."""
+    never raised (the network's trajectory stays). superseded() True (a newer change waits) stops the polish
+    at its next iteration: that result is not shown."""
     numba.set_num_threads(SOLVER_THREADS)
     try:
-        sol = polish_solution(sol)
+        sol = polish_solution(sol, stop=superseded)
     except Exception as e:   # noqa: BLE001 -- a failed polish must not hide the trajectory
         print(f"explorer: the margin polish raised {type(e).__name__}: {e}", file=sys.stderr)
         sol = dataclasses.replace(sol, pending_polish=None,

@@ -30,8 +30,9 @@ class SolveWorker:
     Hooks (all called on the worker thread):
       on_start(req); on_layer(req, j, p_j, reached_j, state_j);
       on_done(req, solution, error) -- exactly one of solution / error is not None.
-    finish_fn(solution) -> solution, if given, runs after the first on_done (the trajectory is on screen by
-    then) and its result is delivered by a second on_done: slow checks such as the re-simulation follow.
+    finish_fn(solution, superseded) -> solution, if given, runs after the first on_done (the trajectory is on
+    screen by then) and its result is delivered by a second on_done: slow steps such as the margin polish and
+    the re-simulation follow. superseded() is True once a newer request waits: the finish may stop early.
     """
 
     def __init__(self, solve_fn: Callable, *, on_start=None, on_layer=None, on_done=None, finish_fn=None,
@@ -141,7 +142,7 @@ class SolveWorker:
                 if not self._superseded() and self._on_done is not None:
                     self._on_done(req, sol, err)
                     if err is None and self._finish_fn is not None and not self._superseded():
-                        full = self._finish_fn(sol)
+                        full = self._finish_fn(sol, self._superseded)
                         if full is not sol and not self._superseded():
                             self._on_done(req, full, None)
                     self.completed += 1

@@ -185,3 +185,22 @@ def test_the_refinement_corrects_the_whole_ascent_smoothly(due_east):
     assert info["knots"] == REFINE_KNOTS and info["arcs"] > 20
     off = rotating().replace(dynamic={**SMALL, "refine_arcs": 0}, options={"resimulate": False})
     assert solve(off, verdict=False).summary["refinement"] == {}
+
+
+def test_the_two_stage_polish_and_its_stop():
+    """Over the rotating Earth the polish runs a second, finer stage (2x the knots, evenly in arcs) from the
+    first's commands; it keeps the end on the orbit and never loses margin. A stop() that is True ends it at once
+    (the explorer's finish stage, when a newer change waits): the network's path then stands."""
+    from solver import polish_solution
+    p = rotating(50.0, dynamic=RotatingModel.interactive["dynamic"]).replace(options={"resimulate": False})
+    first = solve(p, polish=False)
+    assert first.status == "optimal" and first.summary["polish"] == {"status": "pending"}
+    stopped = polish_solution(first, stop=lambda: True)
+    assert not stopped.summary["polished"] and stopped.pending_polish is None
+    assert stopped.summary["stage2_propellant_left_kg"] == first.summary["stage2_propellant_left_kg"]
+    done = polish_solution(first)
+    info = done.summary["polish"]
+    assert done.summary["polished"] and info["fine_knots"] == 2 * info["knots"]
+    assert done.summary["stage2_propellant_left_kg"] > first.summary["stage2_propellant_left_kg"]
+    assert abs(done.summary["dV_rel"]) < 1e-5 and abs(done.summary["dgamma_deg"]) <= 0.02 * 0.5
+    assert abs(done.summary["inclination_error_deg"]) <= 0.1

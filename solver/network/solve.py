@@ -45,10 +45,11 @@ def resimulate_solution(sol: Solution) -> Solution:
     return dataclasses.replace(sol, resim=resimulate(sol.problem, sol.trajectory, cls.flown))
 
 
-def polish_solution(sol: Solution) -> Solution:
+def polish_solution(sol: Solution, stop=None) -> Solution:
     """A copy of sol with the margin polish done, for a solve(..., polish=False) that left it pending (the
     explorer shows the network's path first); sol itself when none is pending. A re-simulation already done is
-    redone on the polished flight."""
+    redone on the polished flight. stop() True ends the polish at its next iteration (its best end so far is
+    kept: the result is then not the inline polish's)."""
     pending = sol.pending_polish
     if pending is None:
         return sol
@@ -56,7 +57,7 @@ def polish_solution(sol: Solution) -> Solution:
     model = make_model(sol.problem)
     if pending.get("azimuth") is not None:   # the launch plane the solve flew, exactly
         model.set_azimuth(pending["azimuth"])
-    polished = model.polish(pending["states"])
+    polished = model.polish(pending["states"], stop=stop)
     summary = dict(sol.summary, polish={} if polished is None else polished[1], polished=polished is not None)
     if polished is None:
         return dataclasses.replace(sol, summary=summary, pending_polish=None)

@@ -117,6 +117,6 @@ class ArcModel(abc.ABC):
         """A terminal refinement of a path that missed the tolerances: (states, info) or None (none here)."""
         return None
 
-    def polish(self, states: np.ndarray):
-        """A margin polish of an optimal path: (waypoints, info) or None (none here)."""
+    def polish(self, states: np.ndarray, stop=None):
+        """A margin polish of an optimal path: (waypoints, info) or None (none here). stop() True ends it early."""
         return None

@@ -23,10 +23,12 @@ def forward_points(x: np.ndarray, step: float, lower, upper) -> tuple[np.ndarray
 
 class Evaluations:
     """f(X) -> (B, m): the values of a batch of unknowns' rows X (B, k), one flight a row. value(x) and
-    jacobian(x) (m, k) by forward differences, memoised; `flights` counts the rows flown."""
+    jacobian(x) (m, k) by forward differences, memoised; `flights` counts the rows flown. near(x, X), if given,
+    is f(X) for rows X near x, computed knowing x (e.g. flying only what differs from x's flight)."""
 
-    def __init__(self, f: Callable[[np.ndarray], np.ndarray], step: float, lower=-np.inf, upper=np.inf):
-        self.f, self.step, self.lower, self.upper = f, step, lower, upper
+    def __init__(self, f: Callable[[np.ndarray], np.ndarray], step: float, lower=-np.inf, upper=np.inf,
+                 near: Callable | None = None):
+        self.f, self.step, self.lower, self.upper, self.near = f, step, lower, upper, near
         self.flights = 0
         self._values: dict = {}
         self._jacobians: dict = {}
@@ -53,6 +55,10 @@ class Evaluations:
         key = x.tobytes()
         if key not in self._jacobians:
             X, h = forward_points(x, self.step, self.lower, self.upper)
-            F = self.batch(X)
+            if self.near is None:
+                F = self.batch(X)
+            else:
+                self.flights += X.shape[0]
+                F = np.asarray(self.near(x, np.ascontiguousarray(X, dtype=float)), float)
             self._remember(self._jacobians, key, (F - self.value(x)[None, :]).T / h[None, :])
         return self._jacobians[key].copy()

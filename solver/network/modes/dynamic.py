@@ -339,7 +339,7 @@ class DynamicModel(ArcModel):
                     evaluations=int(fit.nfev), path_flights=int(evals))
         return out, info
 
-    def polish(self, states: np.ndarray):
+    def polish(self, states: np.ndarray, stop=None):
         """Margin polish of an optimal path (solver.network.modes.polish): the largest stage-2 propellant margin,
         ending exactly on the orbit.
 
@@ -364,7 +364,7 @@ class DynamicModel(ArcModel):
 
         base = states[1:, S_ALPHA].copy()
         found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                              self.problem.tolerances[1], states[-1, S_T])
+                              self.problem.tolerances[1], states[-1, S_T], stop=stop)
         if found is None:
             return None
         cmd, fit, flights = found

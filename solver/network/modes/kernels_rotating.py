@@ -511,3 +511,53 @@ def path_ends_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, ac
         out[b, END_GAMMA] = math.asin((y[0] * y[3] + y[1] * y[4] + y[2] * y[5]) / (R * V)) if ok else math.nan
         out[b, END_R] = R if ok else math.nan
         out[b, END_M] = y[6] if ok else math.nan
+
+
+@njit(**NUMBA_OPTS)
+def path_starts_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, ts, ys, ths):
+    """The state at the start of each arc k = 0..N-2 of fly_to_speed_rot's flight of commands (ts, ys (N, 7), ths);
+    returns how many arcs it starts (fewer when an arc fails or reaches v_target early)."""
+    y = np.empty(N_STATE)
+    ytmp = np.empty(N_STATE)
+    for i in range(N_STATE):
+        y[i] = y0[i]
+    t, th = t0, th0
+    no_rec = np.zeros((0, N_RREC))
+    n_arcs = commands.shape[0]
+    for k in range(n_arcs):
+        ts[k], ths[k] = t, th
+        for i in range(N_STATE):
+            ys[k, i] = y[i]
+        if k == n_arcs - 1:
+            return n_arcs
+        res = fly_arc_rot(t, y, th, commands[k], radii[k], P, fa, aa, am, acl, acd, ytmp, no_rec)
+        if res[FR_STATUS] != ARC_LANDED:
+            return k + 1
+        for i in range(N_STATE):
+            y[i] = ytmp[i]
+        t, th = res[FR_T], res[FR_THETA]
+        if _speed(y) >= v_target:
+            return k + 1
+    return n_arcs
+
+
+@njit(**PAR_OPTS)
+def speed_ends_from_rot(ts, ys, ths, first, commands, radii, v_target, P, fa, aa, am, acl, acd, out):
+    """path_ends_rot to the speed event for rows that share a flight's first arcs: row b is flown from the state
+    at the start of its arc first[b] (path_starts_rot's ts, ys, ths), commands[b, first[b]:]. The same arithmetic
+    as flying it from the start."""
+    no_rec = np.zeros((0, N_RREC))
+    for b in prange(commands.shape[0]):
+        f = first[b]
+        y = np.empty(N_STATE)
+        status, t, _, _ = fly_to_speed_rot(ts[f], ys[f], ths[f], commands[b, f:], radii[f:], v_target, P, fa, aa, am,
+                                           acl, acd, y, no_rec)
+        out[b, END_STATUS] = status
+        R = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+        V = _speed(y)
+        ok = status == ARC_LANDED
+        out[b, END_T] = t if ok else math.nan
+        out[b, END_V] = V if ok else math.nan
+        out[b, END_GAMMA] = math.asin((y[0] * y[3] + y[1] * y[4] + y[2] * y[5]) / (R * V)) if ok else math.nan
+        out[b, END_R] = R if ok else math.nan
+        out[b, END_M] = y[6] if ok else math.nan

@@ -16,10 +16,12 @@ from .kernels_dynamic import ARC_LANDED, END_GAMMA, END_R, END_STATUS, END_T
 
 POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs/MODES.md)
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
+POLISH_FINE_ITERATIONS = 45    # trust-constr iterations of the second stage (finer_stage; 90 gained nothing more)
 POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients
 POLISH_ALTITUDE_TOL_M = 1.0   # m: a polished end farther than this from the target altitude is not kept
 POLISH_GAMMA_FRACTION = 0.02  # ... nor one off in gamma by more than this fraction of the tolerance
 POLISH_RESTORE_EVALUATIONS = 60  # least-squares evaluations that bring SLSQP's last point onto the end conditions
+TRUST_RADIUS = 0.01           # trust-constr's first step (in hat weights, rad)
 POLISH_TAIL_POINTS = 4096     # points recorded on the polished flight's last segment, at most
 LIVE_FRACTION = 0.99          # of alpha_max: inside the kernels' aim (TRACK_FRACTION = 0.995 of the limit)
 
@@ -38,6 +40,12 @@ def hat_basis(t_start: np.ndarray, t_hold: float, k: int) -> np.ndarray | None:
     return basis
 
 
+def arc_basis(t_start: np.ndarray, t_hold: float, k: int) -> np.ndarray | None:
+    """hat_basis with the k hat functions evenly spaced in arcs instead of time: denser where the layers are
+    (the low ones, quadratic in altitude), i.e. over the pitch-over."""
+    return hat_basis(np.where(t_start >= t_hold, np.arange(t_start.size, dtype=float), -1.0), 0.0, k)
+
+
 def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
     """The commands moved just inside the alpha the arcs fly at most (kernels_dynamic.TRACK_FRACTION of
     alpha_max): beyond it a small change flies the same arc, and the polish's finite differences see no
@@ -50,20 +58,36 @@ def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
 
 
 def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callable, r_top: float,
-                  gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS):
+                  gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS,
+                  ends_from: Callable | None = None, stop: Callable | None = None, method: str = "SLSQP"):
     """(commands, SLSQP result, path flights) of the earliest acceptable end found, or None.
 
     ends(C) -> the path_ends rows (kernels_dynamic.END_*) of the flights to the speed event of the command
     rows C (B, arcs). Acceptable: within POLISH_ALTITUDE_TOL_M of r_top, POLISH_GAMMA_FRACTION of the gamma
     tolerance, and earlier than t_ref (the unpolished path's end). Every flight tried, the finite
-    differences' too, is a candidate: SLSQP's last iterate need not be one.
+    differences' too, is a candidate: SLSQP's last iterate need not be one. ends_from(commands, first, C), if
+    given, flies row i of C from the state at the start of its arc first[i] of commands' flight (the arcs
+    before are the same): the finite differences then skip the arcs their hat function does not reach.
+    stop() True ends the search at its next iteration (the best end found so far stands). method: "SLSQP", or
+    "trust-constr" (one flight an iteration: no line search).
     """
     from scipy.optimize import least_squares, minimize
     k = basis.shape[1]
     best = [t_ref, None]
 
+    def commands(X):
+        return np.clip(base[None, :] + X @ basis.T, -span, span)
+
     def values(X):   # (end time, h - h_f per km, gamma - gamma_f per tolerance) of each row of weights
-        E = ends(np.clip(base[None, :] + X @ basis.T, -span, span))
+        return scored(X, ends(commands(X)))
+
+    def differences(x, X):   # values(X) for rows X near x, each flown from where its commands leave x's
+        c0, C = commands(x[None])[0], commands(X)
+        changed = C != c0[None, :]
+        first = np.where(changed.any(axis=1), np.argmax(changed, axis=1), C.shape[1])
+        return scored(X, ends_from(c0, first, C))
+
+    def scored(X, E):
         ok = E[:, END_STATUS] == ARC_LANDED
         F = np.column_stack([E[:, END_T], (E[:, END_R] - r_top) / 1e3, (E[:, END_GAMMA] - gamma_f) / tol_g])
         F[~ok] = (t_ref + 100.0, -10.0, -10.0)
@@ -73,13 +97,27 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
                 best[:] = [F[i, 0], X[i].copy()]
         return F
 
-    ev = Evaluations(values, POLISH_FD_STEP, -span, span)
-    fit = minimize(lambda c: ev.value(c)[0], np.zeros(k), jac=lambda c: ev.jacobian(c)[0], method="SLSQP",
-                   bounds=[(-span, span)] * k,
-                   constraints=[dict(type="eq", fun=lambda c: ev.value(c)[1:], jac=lambda c: ev.jacobian(c)[1:])],
-                   options=dict(maxiter=max_iterations, ftol=1e-6))
+    ev = Evaluations(values, POLISH_FD_STEP, -span, span, None if ends_from is None else differences)
+
+    def halt(*_):
+        if stop is not None and stop():
+            raise StopIteration
+    objective, gradient = (lambda c: ev.value(c)[0]), (lambda c: ev.jacobian(c)[0])
+    misses, misses_jac = (lambda c: ev.value(c)[1:]), (lambda c: ev.jacobian(c)[1:])
+    if method == "trust-constr":
+        from scipy.optimize import Bounds, NonlinearConstraint
+        no_hessian = np.zeros((k, k))   # a quasi-linear model: the trust region, not curvature, bounds its steps
+        fit = minimize(objective, np.zeros(k), jac=gradient, hess=lambda c: no_hessian, method="trust-constr",
+                       bounds=Bounds(-span, span),
+                       constraints=[NonlinearConstraint(misses, 0.0, 0.0, jac=misses_jac, hess=lambda c, v: no_hessian)],
+                       options=dict(maxiter=max_iterations, initial_tr_radius=TRUST_RADIUS), callback=halt)
+    else:
+        fit = minimize(objective, np.zeros(k), jac=gradient, method="SLSQP", bounds=[(-span, span)] * k,
+                       constraints=[dict(type="eq", fun=misses, jac=misses_jac)],
+                       options=dict(maxiter=max_iterations, ftol=1e-6), callback=halt)
     F = ev.value(fit.x)
-    if not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M and abs(F[2]) <= POLISH_GAMMA_FRACTION):
+    if not (stop is not None and stop()) and not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M
+                                                  and abs(F[2]) <= POLISH_GAMMA_FRACTION):
         # SLSQP stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.
         scale = np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION])
         least_squares(lambda c: ev.value(c)[1:] * scale, fit.x, jac=lambda c: ev.jacobian(c)[1:] * scale[:, None],
@@ -87,6 +125,24 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     if best[1] is None:
         return None
     return np.clip(base + basis @ best[1], -span, span), fit, ev.flights
+
+
+def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_top: float, gamma_f: float,
+                tol_g: float, max_iterations: int, ends_from: Callable | None = None,
+                stop: Callable | None = None) -> tuple:
+    """A second polish from found's (commands, fit, flights) on a finer basis, kept if it ends earlier still:
+    (commands, fit, path flights of both stages, whether the second was kept). It runs trust-constr: SLSQP's
+    line searches took 396 flights for 45 iterations on the 24-knot basis (98 deg, documented 3-D grid),
+    trust-constr 45, for the same margin within 0.2 kg."""
+    cmd, fit, flights = found
+    if stop is not None and stop():
+        return cmd, fit, flights, False
+    t_ref = float(ends(cmd[None])[0, END_T])
+    again = best_commands(cmd, basis, span, ends, r_top, gamma_f, tol_g, t_ref, max_iterations, ends_from, stop,
+                          method="trust-constr")
+    if again is None:
+        return cmd, fit, flights + 1, False
+    return again[0], again[1], flights + 1 + again[2], True
 
 
 def polish_info(fit, flights: int, knots: int, gain_kg: float, dr_m: float, dgamma_rad: float,

@@ -35,8 +35,10 @@ from .dynamic import REFINE_FD_STEP_3D, DynamicModel, gamma_bins, terminal_fit
 from .kernels_dynamic import ARC_DESCENDS, ARC_LANDED, ARC_TOO_LONG, CTRL_CONTINUOUS, N_END
 from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR_STEPS, FR_T, FR_THETA, N_RREC, RR_T,
                                RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, path_ends_rot,
+                               path_starts_rot, speed_ends_from_rot,
                                plane_gamma, relative_motion, rotating_arcs)
-from .polish import POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, best_commands, hat_basis, live_commands, polish_info
+from .polish import (POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, arc_basis, best_commands, finer_stage, hat_basis,
+                     live_commands, polish_info)
 
 #: How labels are binned (measured: docs/MODES.md): "plane" by (gamma_b, V inertial), gamma_b the in-plane
 #: flight-path angle of v_rel + f omega_E z x r with f = min(1, |v_rel| / BIN_BLEND_M_S) (kernels_rotating.
@@ -51,6 +53,10 @@ TRIM_MAX_RAD = math.radians(2.0)                 # the trim never turns the plan
 TRIM_ITERATIONS = 4                              # path flights of the secant, at most (after the probe)
 REFINE_KNOTS = 6    # hat functions in time of the terminal refinement's correction (measured: docs/MODES.md)
 TRIM_ACCEPT = 0.5                                # a trim is kept only if it at least halves the error
+# The margin polish's second stage: from the first's commands, with this many times its knots, evenly spaced in arcs
+# (denser over the pitch-over), by trust-constr (polish.finer_stage; measured, docs/MODES.md: 98 deg 90.6 -> 95 % of
+# the 3-D collocation margin on the documented grid, every inclination up).
+POLISH_FINE_FACTOR_3D = 2
 
 
 def site_axes(mission, azimuth: float) -> np.ndarray:
@@ -244,7 +250,7 @@ class RotatingModel(DynamicModel):
                       radii, v_target, self.P, *self.arc_tables, out)
         return out
 
-    def polish(self, states: np.ndarray):
+    def polish(self, states: np.ndarray, stop=None):
         """The margin polish (solver.network.modes.polish) with the 3-DOF arcs: the commands after the vertical rise
         corrected smoothly, the flight ending at the inertial speed V_f (kernels_rotating.fly_to_speed_rot) with
         h = h_f and the inertial gamma = gamma_f there, on the launch plane flown (after the azimuth trim).
@@ -262,12 +268,30 @@ class RotatingModel(DynamicModel):
         def ends(C):
             return self.path_ends(t0, y0, th0, C, radii, mi.v_f)
 
+        def ends_from(c0, first, C):   # the rows of C flown on from where they leave c0's flight
+            n = c0.size
+            ts, ys, ths = np.empty(n), np.empty((n, N_STATE)), np.empty(n)
+            started = path_starts_rot(t0, y0, th0, c0, radii, mi.v_f, self.P, *self.arc_tables, ts, ys, ths)
+            out = np.empty((C.shape[0], N_END))
+            fly = first < started   # the others fly c0's flight (it ended or failed before they change)
+            if fly.any():
+                sub = np.empty((int(fly.sum()), N_END))
+                speed_ends_from_rot(ts, ys, ths, first[fly].astype(np.int64), np.ascontiguousarray(C[fly]), radii,
+                                    mi.v_f, self.P, *self.arc_tables, sub)
+                out[fly] = sub
+            if not fly.all():
+                out[~fly] = ends(c0[None])[0]
+            return out
+
         base = live_commands(states[1:, S_ALPHA], self.problem.constraints.alpha_max)
         found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                              self.problem.tolerances[1], states[-1, S_T], POLISH_MAX_ITERATIONS_3D)
+                              self.problem.tolerances[1], states[-1, S_T], POLISH_MAX_ITERATIONS_3D, ends_from, stop)
         if found is None:
             return None
-        cmd, fit, flights = found
+        fine = arc_basis(states[:-1, S_T], self.P[P_HOLD_END], POLISH_FINE_FACTOR_3D * basis.shape[1])
+        cmd, fit, flights, fine_kept = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1],
+                                                   mi.gamma_f, self.problem.tolerances[1], POLISH_FINE_ITERATIONS,
+                                                   ends_from, stop)
         rec = np.zeros((POLISH_TAIL_POINTS, N_RREC))
         status, t_end, _, n_tail = fly_to_speed_rot(t0, y0, th0, cmd, radii, mi.v_f, self.P, *self.arc_tables, y, rec)
         gain = y[6] - states[-1, S_M]
@@ -281,7 +305,8 @@ class RotatingModel(DynamicModel):
             return None
         wp = self.waypoints(np.vstack([states[:1], rows]), tail=(rec[:n_tail], cmd[-1]))
         R = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
-        return wp, polish_info(fit, flights, basis.shape[1], gain, R - self.radii[-1], end_row[S_GAMMA] - mi.gamma_f, cmd - base)
+        info = polish_info(fit, flights, basis.shape[1], gain, R - self.radii[-1], end_row[S_GAMMA] - mi.gamma_f, cmd - base)
+        return wp, dict(info, fine_knots=int(fine.shape[1]), fine_kept=bool(fine_kept))
 
     # -------------------------------------------------------------- the inclination: azimuth trim
     def inclination_error(self, row: np.ndarray) -> float:

@@ -3,7 +3,9 @@
 An optimal path's commands get a smooth correction alpha_k + sum_i c_i phi_i(t_k) (hat functions phi_i evenly
 spaced in time over the arcs after the vertical rise); the model flies it to the speed event V = V_f (not the
 tangent top layer) and SLSQP minimises that end time, i.e. maximises the stage-2 propellant left, subject to
-h = h_f and gamma = gamma_f there. The model supplies the flight; this module the basis and the search.
+h = h_f and gamma = gamma_f there. Over the rotating Earth a second stage (finer_stage) corrects the result again
+on twice the knots, evenly spaced in arcs, with trust-constr. The model supplies the flight; this module the
+bases and the search.
 """
 from __future__ import annotations
 
@@ -60,7 +62,7 @@ def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
 def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callable, r_top: float,
                   gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS,
                   ends_from: Callable | None = None, stop: Callable | None = None, method: str = "SLSQP"):
-    """(commands, SLSQP result, path flights) of the earliest acceptable end found, or None.
+    """(commands, the optimiser's result, path flights) of the earliest acceptable end found, or None.
 
     ends(C) -> the path_ends rows (kernels_dynamic.END_*) of the flights to the speed event of the command
     rows C (B, arcs). Acceptable: within POLISH_ALTITUDE_TOL_M of r_top, POLISH_GAMMA_FRACTION of the gamma
@@ -118,7 +120,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     F = ev.value(fit.x)
     if not (stop is not None and stop()) and not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M
                                                   and abs(F[2]) <= POLISH_GAMMA_FRACTION):
-        # SLSQP stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.
+        # The optimiser stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.
         scale = np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION])
         least_squares(lambda c: ev.value(c)[1:] * scale, fit.x, jac=lambda c: ev.jacobian(c)[1:] * scale[:, None],
                       max_nfev=POLISH_RESTORE_EVALUATIONS, bounds=(-span, span))

@@ -61,7 +61,7 @@ def solve_robust(problem: Problem, on_layer=None, cancel=None):
 def finish_solution(sol, superseded=None):
     """The margin polish and the re-simulation of a solution solve_robust returned; a failure is reported,
     never raised (the network's trajectory stays). superseded() True (a newer change waits) stops the polish
-    at its next iteration: that result is not shown."""
+    at its next iteration and skips the re-simulation: that result is not shown."""
     numba.set_num_threads(SOLVER_THREADS)
     try:
         sol = polish_solution(sol, stop=superseded)
@@ -69,7 +69,7 @@ def finish_solution(sol, superseded=None):
         print(f"explorer: the margin polish raised {type(e).__name__}: {e}", file=sys.stderr)
         sol = dataclasses.replace(sol, pending_polish=None,
                                   summary=dict(sol.summary, polish={"status": f"failed ({type(e).__name__}: {e})"}))
-    if sol.resim.get("status") != RESIM_PENDING:
+    if sol.resim.get("status") != RESIM_PENDING or (superseded is not None and superseded()):
         return sol
     try:
         return resimulate_solution(sol)

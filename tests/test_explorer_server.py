@@ -494,3 +494,17 @@ def test_fly_program_rk4_matches_solve_ivp():
     # burnout below a target it cannot reach
     low = fly_program(prob.replace(mission={"h_f": 2.0e6}))
     assert low["status"] == "burnout" and low["figures"]["final_time_s"] == pytest.approx(prob.mission.t0 + prob.vehicle.t2)
+
+
+def test_the_finish_stage_stops_for_a_newer_change():
+    """finish_solution (the worker's second stage) polishes and re-simulates; when a newer change already waits
+    (superseded() True) it stops the polish at once and skips the re-simulation: that result is not shown."""
+    from solver import default_problem
+    prob = default_problem(dynamic={"layers": 30, "gamma_bins": 64, "n_controls": 7})
+    sol = app_mod.solve_robust(prob)
+    assert sol.summary["polish"] == {"status": "pending"} and sol.resim["status"] == app_mod.RESIM_PENDING
+    stale = app_mod.finish_solution(sol, lambda: True)
+    assert not stale.summary["polished"] and stale.resim["status"] == app_mod.RESIM_PENDING
+    full = app_mod.finish_solution(sol, lambda: False)
+    assert full.pending_polish is None and full.summary["polish"].get("status") != "pending"
+    assert full.resim["status"] == "ok"

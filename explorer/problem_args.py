@@ -68,7 +68,8 @@ def add_problem_args(ap: argparse.ArgumentParser) -> None:
             text = f"{s.label}{unit}: {s.range_text() if not opts else 'one of ' + ', '.join(opts)}"
             tg.add_argument(s.flag(), dest=SET + s.key, type=_parser_for(s), choices=opts or None, default=None,
                             metavar=_metavar(s),
-                            help=text + (f". {s.help}" if s.help else ""))
+                            # argparse formats help with %: a schema text's own "%" is literal
+                            help=(text + (f". {s.help}" if s.help else "")).replace("%", "%%"))
 
 
 def flag_values(args: argparse.Namespace) -> dict:

@@ -186,3 +186,17 @@ def test_gui_has_every_field_with_the_schema_unit_and_range_and_sets_it(gui, bas
 
 def test_modes_come_from_the_registry():
     assert choices(schema.spec("options.mode")) == tuple(MODES)
+
+
+@pytest.mark.parametrize("command", ["solve", "explore", "compare", "study"])
+def test_every_command_prints_its_help(command, capsys):
+    """--help lists every schema field; a "%" in a field's text (e.g. the speed bin's "0.58 % of V_f") is
+    printed, not taken for a format directive (it was a TypeError traceback)."""
+    from explorer.cli import build_parser
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args([command, "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage:" in out
+    if command != "study":
+        assert "0.58 % of" in out

@@ -317,8 +317,11 @@ class Panels:
         verdict = getattr(sol, "verdict", None) or {}
         env = _envelope_of(verdict)
         second = _second_envelope(verdict)
-        lines = [f"**verdict** ({sol.status}{f', solve #{req_id}' if req_id is not None else ''}): "
-                 f"{envelope_text(env)}"]
+        head = envelope_text(env)
+        if sol.status == "optimal" and (getattr(sol, "summary", None) or {}).get("refined"):
+            # The envelope is the top layer's labels: none met the tolerances, the refined path did.
+            head = f"the terminal refinement met the tolerances; the top layer's labels alone: {head}"
+        lines = [f"**verdict** ({sol.status}{f', solve #{req_id}' if req_id is not None else ''}): {head}"]
         if isinstance(verdict.get("binding"), str) and verdict["binding"]:
             lines.append(f"**binding limits**: {verdict['binding']}")
         diag = diagnosis_text(verdict.get("diagnosis"))

@@ -508,3 +508,15 @@ def test_the_finish_stage_stops_for_a_newer_change():
     full = app_mod.finish_solution(sol, lambda: False)
     assert full.pending_polish is None and full.summary["polish"].get("status") != "pending"
     assert full.resim["status"] == "ok"
+
+
+def test_a_refined_optimum_says_so_in_its_verdict(app):
+    """An optimal result the terminal refinement made is not reported as a miss: the verdict names the
+    refinement before the top layer's envelope (which alone missed the tolerances)."""
+    assert app.wait_idle(120)
+    sol = app.shown_solution
+    text = app.panels.verdict.content
+    if sol.status == "optimal" and sol.summary.get("refined"):
+        assert text.startswith(f"**verdict** (optimal") and "the terminal refinement met the tolerances" in text
+    else:
+        assert "terminal refinement" not in text

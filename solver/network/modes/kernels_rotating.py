@@ -490,6 +490,20 @@ def fly_path_rot(t0, y0, th0, commands, radii, P, fa, aa, am, acl, acd, yout):
     return ARC_LANDED, t, th
 
 
+@njit(**NUMBA_OPTS)
+def _end_row(status, t, y, row):
+    """A path_ends row (END_* columns) of a flight ending at (t, y): nan but the status when it did not land."""
+    R = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+    V = _speed(y)
+    ok = status == ARC_LANDED
+    row[END_STATUS] = status
+    row[END_T] = t if ok else math.nan
+    row[END_V] = V if ok else math.nan
+    row[END_GAMMA] = math.asin((y[0] * y[3] + y[1] * y[4] + y[2] * y[5]) / (R * V)) if ok else math.nan
+    row[END_R] = R if ok else math.nan
+    row[END_M] = y[6] if ok else math.nan
+
+
 @njit(**PAR_OPTS)
 def path_ends_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, out):
     """kernels_dynamic.path_ends with the 3-DOF arcs: the ends of many flights from (t0, y0, th0), one a row of
@@ -502,15 +516,7 @@ def path_ends_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, ac
                                                y, no_rec)
         else:
             status, t, _ = fly_path_rot(t0, y0, th0, commands[b], radii, P, fa, aa, am, acl, acd, y)
-        out[b, END_STATUS] = status
-        R = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
-        V = _speed(y)
-        ok = status == ARC_LANDED
-        out[b, END_T] = t if ok else math.nan
-        out[b, END_V] = V if ok else math.nan
-        out[b, END_GAMMA] = math.asin((y[0] * y[3] + y[1] * y[4] + y[2] * y[5]) / (R * V)) if ok else math.nan
-        out[b, END_R] = R if ok else math.nan
-        out[b, END_M] = y[6] if ok else math.nan
+        _end_row(status, t, y, out[b])
 
 
 @njit(**NUMBA_OPTS)
@@ -552,12 +558,4 @@ def speed_ends_from_rot(ts, ys, ths, first, commands, radii, v_target, P, fa, aa
         y = np.empty(N_STATE)
         status, t, _, _ = fly_to_speed_rot(ts[f], ys[f], ths[f], commands[b, f:], radii[f:], v_target, P, fa, aa, am,
                                            acl, acd, y, no_rec)
-        out[b, END_STATUS] = status
-        R = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
-        V = _speed(y)
-        ok = status == ARC_LANDED
-        out[b, END_T] = t if ok else math.nan
-        out[b, END_V] = V if ok else math.nan
-        out[b, END_GAMMA] = math.asin((y[0] * y[3] + y[1] * y[4] + y[2] * y[5]) / (R * V)) if ok else math.nan
-        out[b, END_R] = R if ok else math.nan
-        out[b, END_M] = y[6] if ok else math.nan
+        _end_row(status, t, y, out[b])

@@ -204,3 +204,21 @@ def test_the_two_stage_polish_and_its_stop():
     assert done.summary["stage2_propellant_left_kg"] > first.summary["stage2_propellant_left_kg"]
     assert abs(done.summary["dV_rel"]) < 1e-5 and abs(done.summary["dgamma_deg"]) <= 0.02 * 0.5
     assert abs(done.summary["inclination_error_deg"]) <= 0.1
+
+
+def test_the_3d_polish_search_comes_near_the_collocation_optimum():
+    """The 3-D polish searches in scaled weights with a dogbox restoration (rotating.POLISH_SEARCH_3D; docs/MODES.md,
+    "How both stages search"). On the explorer preset at 50 deg it keeps >= 97 % of the 3-D collocation margin of
+    the last bench run (bench/results/rotating_bench.json). The unscaled search with trf kept 95.4 % there."""
+    import json
+    from pathlib import Path
+    from solver import load_problem, polish_solution
+    from solver.model.resources import VEHICLES_DIR
+    rows = json.loads((Path(__file__).resolve().parent.parent / "bench" / "results" / "rotating_bench.json").read_text())["rows"]
+    ref = next(r["collocation"]["margin_kg"] for r in rows if r["grid"] == "documented" and r["inclination_deg"] == 50.0)
+    p = load_problem(VEHICLES_DIR / "rotating_example.toml", mission={"inclination": math.radians(50.0)})
+    p = p.replace(dynamic=dict(RotatingModel.interactive["dynamic"]), options={"resimulate": False})
+    done = polish_solution(solve(p, polish=False))
+    assert done.status == "optimal" and done.summary["polished"]
+    assert done.summary["stage2_propellant_left_kg"] >= 0.97 * ref
+    assert abs(done.summary["dgamma_deg"]) <= 0.02 * 0.5 and abs(done.summary["inclination_error_deg"]) <= 0.1

@@ -4,8 +4,8 @@ An optimal path's commands get a smooth correction alpha_k + sum_i c_i phi_i(t_k
 spaced in time over the arcs after the vertical rise); the model flies it to the speed event V = V_f (not the
 tangent top layer) and SLSQP minimises that end time, i.e. maximises the stage-2 propellant left, subject to
 h = h_f and gamma = gamma_f there. Over the rotating Earth a second stage (finer_stage) corrects the result again
-on twice the knots, evenly spaced in arcs, with trust-constr. The model supplies the flight; this module the
-bases and the search.
+on twice the knots, evenly spaced in arcs, with trust-constr; both stages there search weights scaled by their
+effect on the end conditions. The model supplies the flight; this module the bases and the search.
 """
 from __future__ import annotations
 
@@ -19,11 +19,14 @@ from .kernels_dynamic import ARC_LANDED, END_GAMMA, END_R, END_STATUS, END_T
 POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs/MODES.md)
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
 POLISH_FINE_ITERATIONS = 45    # trust-constr iterations of the second stage (finer_stage; 90 gained nothing more)
-POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients
+POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients (planar)
+POLISH_FD_STEP_3D = 1e-5      # ... over the rotating Earth (measured on 28 grids x inclinations, docs/MODES.md: at 1e-4
+                              # three polishes kept nothing, at 1e-6 one)
 POLISH_ALTITUDE_TOL_M = 1.0   # m: a polished end farther than this from the target altitude is not kept
 POLISH_GAMMA_FRACTION = 0.02  # ... nor one off in gamma by more than this fraction of the tolerance
 POLISH_RESTORE_EVALUATIONS = 60  # least-squares evaluations that bring SLSQP's last point onto the end conditions
-TRUST_RADIUS = 0.01           # trust-constr's first step (in hat weights, rad)
+KNOT_SCALE_LIMIT = 100.0      # a scaled weight's unit stays within this factor of the median unit (best_commands)
+TRUST_RADIUS = 0.01           # trust-constr's first step (in the searched weights: rad, or scaled rad)
 POLISH_TAIL_POINTS = 4096     # points recorded on the polished flight's last segment, at most
 LIVE_FRACTION = 0.99          # of alpha_max: inside the kernels' aim (TRACK_FRACTION = 0.995 of the limit)
 
@@ -61,7 +64,8 @@ def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
 
 def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callable, r_top: float,
                   gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS,
-                  ends_from: Callable | None = None, stop: Callable | None = None, method: str = "SLSQP"):
+                  ends_from: Callable | None = None, stop: Callable | None = None, method: str = "SLSQP",
+                  fd_step: float = POLISH_FD_STEP, scaled: bool = False, restore: str = "trf"):
     """(commands, the optimiser's result, path flights) of the earliest acceptable end found, or None.
 
     ends(C) -> the path_ends rows (kernels_dynamic.END_*) of the flights to the speed event of the command
@@ -71,7 +75,9 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     given, flies row i of C from the state at the start of its arc first[i] of commands' flight (the arcs
     before are the same): the finite differences then skip the arcs their hat function does not reach.
     stop() True ends the search at its next iteration (the best end found so far stands). method: "SLSQP", or
-    "trust-constr" (one flight an iteration: no line search).
+    "trust-constr" (one flight an iteration: no line search). fd_step: the forward differences' step on a weight.
+    scaled: each weight searched in units that move the end conditions alike (from the Jacobian at the start);
+    restore: scipy least_squares' method for the last Gauss-Newton steps onto the end conditions.
     """
     from scipy.optimize import least_squares, minimize
     k = basis.shape[1]
@@ -99,31 +105,39 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
                 best[:] = [F[i, 0], X[i].copy()]
         return F
 
-    ev = Evaluations(values, POLISH_FD_STEP, -span, span, None if ends_from is None else differences)
+    ev = Evaluations(values, fd_step, -span, span, None if ends_from is None else differences)
 
     def halt(*_):
         if stop is not None and stop():
             raise StopIteration
-    objective, gradient = (lambda c: ev.value(c)[0]), (lambda c: ev.jacobian(c)[0])
-    misses, misses_jac = (lambda c: ev.value(c)[1:]), (lambda c: ev.jacobian(c)[1:])
+    sc = np.ones(k)
+    if scaled:   # over the rotating Earth an early knot moves the end altitude ~1e4 x as much as a late one
+        J0 = ev.jacobian(np.zeros(k))[1:]
+        J0 = J0 / np.maximum(np.abs(J0).max(axis=1, keepdims=True), 1e-300)
+        c = np.linalg.norm(J0, axis=0)
+        c = np.where(c > 0, c, np.median(c[c > 0]) if (c > 0).any() else 1.0)
+        sc = np.clip(np.median(c) / c, 1.0 / KNOT_SCALE_LIMIT, KNOT_SCALE_LIMIT)
+    objective, gradient = (lambda y: ev.value(sc * y)[0]), (lambda y: ev.jacobian(sc * y)[0] * sc)
+    misses, misses_jac = (lambda y: ev.value(sc * y)[1:]), (lambda y: ev.jacobian(sc * y)[1:] * sc[None, :])
     if method == "trust-constr":
         from scipy.optimize import Bounds, NonlinearConstraint
         no_hessian = np.zeros((k, k))   # a quasi-linear model: the trust region, not curvature, bounds its steps
         fit = minimize(objective, np.zeros(k), jac=gradient, hess=lambda c: no_hessian, method="trust-constr",
-                       bounds=Bounds(-span, span),
+                       bounds=Bounds(-span / sc, span / sc),
                        constraints=[NonlinearConstraint(misses, 0.0, 0.0, jac=misses_jac, hess=lambda c, v: no_hessian)],
                        options=dict(maxiter=max_iterations, initial_tr_radius=TRUST_RADIUS), callback=halt)
     else:
-        fit = minimize(objective, np.zeros(k), jac=gradient, method="SLSQP", bounds=[(-span, span)] * k,
+        fit = minimize(objective, np.zeros(k), jac=gradient, method="SLSQP", bounds=list(zip(-span / sc, span / sc)),
                        constraints=[dict(type="eq", fun=misses, jac=misses_jac)],
                        options=dict(maxiter=max_iterations, ftol=1e-6), callback=halt)
-    F = ev.value(fit.x)
+    x_end = np.clip(sc * fit.x, -span, span)
+    F = ev.value(x_end)
     if not (stop is not None and stop()) and not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M
                                                   and abs(F[2]) <= POLISH_GAMMA_FRACTION):
         # The optimiser stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.
         scale = np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION])
-        least_squares(lambda c: ev.value(c)[1:] * scale, fit.x, jac=lambda c: ev.jacobian(c)[1:] * scale[:, None],
-                      max_nfev=POLISH_RESTORE_EVALUATIONS, bounds=(-span, span))
+        least_squares(lambda c: ev.value(c)[1:] * scale, x_end, jac=lambda c: ev.jacobian(c)[1:] * scale[:, None],
+                      max_nfev=POLISH_RESTORE_EVALUATIONS, bounds=(-span, span), method=restore)
     if best[1] is None:
         return None
     return np.clip(base + basis @ best[1], -span, span), fit, ev.flights
@@ -131,7 +145,8 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
 
 def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_top: float, gamma_f: float,
                 tol_g: float, max_iterations: int, ends_from: Callable | None = None,
-                stop: Callable | None = None) -> tuple:
+                stop: Callable | None = None, fd_step: float = POLISH_FD_STEP, scaled: bool = False,
+                restore: str = "trf") -> tuple:
     """A second polish from found's (commands, fit, flights) on a finer basis, kept if it ends earlier still:
     (commands, fit, path flights of both stages, whether the second was kept). It runs trust-constr: SLSQP's
     line searches took 396 flights for 45 iterations on the 24-knot basis (98 deg, documented 3-D grid),
@@ -141,7 +156,7 @@ def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_
         return cmd, fit, flights, False
     t_ref = float(ends(cmd[None])[0, END_T])
     again = best_commands(cmd, basis, span, ends, r_top, gamma_f, tol_g, t_ref, max_iterations, ends_from, stop,
-                          method="trust-constr")
+                          method="trust-constr", fd_step=fd_step, scaled=scaled, restore=restore)
     if again is None:
         return cmd, fit, flights + 1, False
     return again[0], again[1], flights + 1 + again[2], True

@@ -37,7 +37,7 @@ from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR
                                RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, path_ends_rot,
                                path_starts_rot, speed_ends_from_rot,
                                plane_gamma, relative_motion, rotating_arcs)
-from .polish import (POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, arc_basis, best_commands, finer_stage, hat_basis,
+from .polish import (POLISH_FD_STEP_3D, POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, arc_basis, best_commands, finer_stage, hat_basis,
                      live_commands, polish_info)
 
 #: How labels are binned (measured: docs/MODES.md): "plane" by (gamma_b, V inertial), gamma_b the in-plane
@@ -57,6 +57,10 @@ TRIM_ACCEPT = 0.5                                # a trim is kept only if it at 
 # (denser over the pitch-over), by trust-constr (polish.finer_stage; measured, docs/MODES.md: 98 deg 90.6 -> 95 % of
 # the 3-D collocation margin on the documented grid, every inclination up).
 POLISH_FINE_FACTOR_3D = 2
+# How both stages search (polish.best_commands; measured on 28 grids x inclinations, docs/MODES.md): the weights scaled
+# by their effect on the end conditions (median 97.9 -> 98.4 % of the 3-D collocation margin, the lowest 90.8 -> 92.7 %),
+# and the restoration by dogbox: trf stopped after 3 evaluations 125 m off, where two Gauss-Newton steps met the end.
+POLISH_SEARCH_3D = dict(scaled=True, restore="dogbox")
 
 
 def site_axes(mission, azimuth: float) -> np.ndarray:
@@ -285,13 +289,14 @@ class RotatingModel(DynamicModel):
 
         base = live_commands(states[1:, S_ALPHA], self.problem.constraints.alpha_max)
         found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                              self.problem.tolerances[1], states[-1, S_T], POLISH_MAX_ITERATIONS_3D, ends_from, stop)
+                              self.problem.tolerances[1], states[-1, S_T], POLISH_MAX_ITERATIONS_3D, ends_from, stop,
+                              fd_step=POLISH_FD_STEP_3D, **POLISH_SEARCH_3D)
         if found is None:
             return None
         fine = arc_basis(states[:-1, S_T], self.P[P_HOLD_END], POLISH_FINE_FACTOR_3D * basis.shape[1])
         cmd, fit, flights, fine_kept = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1],
                                                    mi.gamma_f, self.problem.tolerances[1], POLISH_FINE_ITERATIONS,
-                                                   ends_from, stop)
+                                                   ends_from, stop, POLISH_FD_STEP_3D, **POLISH_SEARCH_3D)
         rec = np.zeros((POLISH_TAIL_POINTS, N_RREC))
         status, t_end, _, n_tail = fly_to_speed_rot(t0, y0, th0, cmd, radii, mi.v_f, self.P, *self.arc_tables, y, rec)
         gain = y[6] - states[-1, S_M]

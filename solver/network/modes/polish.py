@@ -20,8 +20,8 @@ POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
 POLISH_FINE_ITERATIONS = 45    # trust-constr iterations of the second stage (finer_stage; 90 gained nothing more)
 POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients (planar)
-POLISH_FD_STEP_3D = 1e-5      # ... over the rotating Earth (measured on 28 grids x inclinations, docs/MODES.md: at 1e-4
-                              # three polishes kept nothing, at 1e-6 one)
+POLISH_FD_STEP_3D = 1e-5      # ... over the rotating Earth (bench/rotating_polish_study.py, 28 cases: at 1e-4 four
+                              # polishes kept nothing, at 1e-6 one)
 POLISH_ALTITUDE_TOL_M = 1.0   # m: a polished end farther than this from the target altitude is not kept
 POLISH_GAMMA_FRACTION = 0.02  # ... nor one off in gamma by more than this fraction of the tolerance
 POLISH_RESTORE_EVALUATIONS = 60  # least-squares evaluations that bring SLSQP's last point onto the end conditions

@@ -57,9 +57,10 @@ TRIM_ACCEPT = 0.5                                # a trim is kept only if it at 
 # (denser over the pitch-over), by trust-constr (polish.finer_stage; measured, docs/MODES.md: 98 deg 90.6 -> 95 % of
 # the 3-D collocation margin on the documented grid, every inclination up).
 POLISH_FINE_FACTOR_3D = 2
-# How both stages search (polish.best_commands; measured on 28 grids x inclinations, docs/MODES.md): the weights scaled
-# by their effect on the end conditions (median 97.9 -> 98.4 % of the 3-D collocation margin, the lowest 90.8 -> 92.7 %),
-# and the restoration by dogbox: trf stopped after 3 evaluations 125 m off, where two Gauss-Newton steps met the end.
+# How both stages search (polish.best_commands; bench/rotating_polish_study.py, 28 grid x inclination cases, docs/MODES.md):
+# the weights scaled by their effect on the end conditions, and the restoration by dogbox (trf stopped after 3
+# evaluations 125 m off, where two Gauss-Newton steps met the end). Against the previous search: a gain kept in 28 of 28
+# cases instead of 24, the median 97.6 -> 98.4 % of the 3-D collocation margin, the lowest 82.0 -> 92.7 %.
 POLISH_SEARCH_3D = dict(scaled=True, restore="dogbox")
 
 

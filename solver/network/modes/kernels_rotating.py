@@ -388,6 +388,36 @@ def _speed(y):
 
 
 @njit(**NUMBA_OPTS)
+def _arcs_to_speed(t0, y, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, ts, ys, ths):
+    """The arcs k = 0..N-2 of fly_to_speed_rot's flight from (t0, y, th0), y updated in place; each arc's start
+    state (the last command's too, if reached) goes to ts, ys, ths when they have rows. Returns (status, t, theta,
+    arcs started, ended): ended when an arc failed or the speed reached v_target before the last command."""
+    ytmp = np.empty(N_STATE)
+    no_rec = np.zeros((0, N_RREC))
+    record = ts.shape[0] > 0
+    t, th = t0, th0
+    n_arcs = commands.shape[0]
+    for k in range(n_arcs - 1):
+        if record:
+            ts[k], ths[k] = t, th
+            for i in range(N_STATE):
+                ys[k, i] = y[i]
+        res = fly_arc_rot(t, y, th, commands[k], radii[k], P, fa, aa, am, acl, acd, ytmp, no_rec)
+        if res[FR_STATUS] != ARC_LANDED:
+            return int(res[FR_STATUS]), t, th, k + 1, True
+        for i in range(N_STATE):
+            y[i] = ytmp[i]
+        t, th = res[FR_T], res[FR_THETA]
+        if _speed(y) >= v_target:
+            return ARC_LANDED, t, th, k + 1, True
+    if record and n_arcs > 0:
+        ts[n_arcs - 1], ths[n_arcs - 1] = t, th
+        for i in range(N_STATE):
+            ys[n_arcs - 1, i] = y[i]
+    return ARC_LANDED, t, th, n_arcs, False
+
+
+@njit(**NUMBA_OPTS)
 def fly_to_speed_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, yout, rec):
     """kernels_dynamic.fly_to_speed over the rotating Earth: arcs k = 0..N-2 to |r| = radii[k] (fly_arc_rot),
     then the last command in time until the inertial speed is v_target (the margin polish's end).
@@ -398,19 +428,12 @@ def fly_to_speed_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl,
     y = yout
     for i in range(N_STATE):
         y[i] = y0[i]
-    t, th = t0, th0
-    no_rec = np.zeros((0, N_RREC))
-    ytmp = np.empty(N_STATE)
+    none = np.empty(0)
+    status, t, th, _, ended = _arcs_to_speed(t0, y, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, none,
+                                             np.empty((0, N_STATE)), none)
+    if ended:
+        return status, t, th, 0
     n_arcs = commands.shape[0]
-    for k in range(n_arcs - 1):
-        res = fly_arc_rot(t, y, th, commands[k], radii[k], P, fa, aa, am, acl, acd, ytmp, no_rec)
-        if res[FR_STATUS] != ARC_LANDED:
-            return res[FR_STATUS], t, th, 0
-        for i in range(N_STATE):
-            y[i] = ytmp[i]
-        t, th = res[FR_T], res[FR_THETA]
-        if _speed(y) >= v_target:
-            return ARC_LANDED, t, th, 0
     k1, k2, k3, k4 = np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE)
     yt, ys = np.empty(N_STATE), np.empty(N_STATE)
     diag = np.empty(N_DIAG)
@@ -524,27 +547,9 @@ def path_starts_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl, 
     """The state at the start of each arc k = 0..N-2 of fly_to_speed_rot's flight of commands (ts, ys (N, 7), ths);
     returns how many arcs it starts (fewer when an arc fails or reaches v_target early)."""
     y = np.empty(N_STATE)
-    ytmp = np.empty(N_STATE)
     for i in range(N_STATE):
         y[i] = y0[i]
-    t, th = t0, th0
-    no_rec = np.zeros((0, N_RREC))
-    n_arcs = commands.shape[0]
-    for k in range(n_arcs):
-        ts[k], ths[k] = t, th
-        for i in range(N_STATE):
-            ys[k, i] = y[i]
-        if k == n_arcs - 1:
-            return n_arcs
-        res = fly_arc_rot(t, y, th, commands[k], radii[k], P, fa, aa, am, acl, acd, ytmp, no_rec)
-        if res[FR_STATUS] != ARC_LANDED:
-            return k + 1
-        for i in range(N_STATE):
-            y[i] = ytmp[i]
-        t, th = res[FR_T], res[FR_THETA]
-        if _speed(y) >= v_target:
-            return k + 1
-    return n_arcs
+    return _arcs_to_speed(t0, y, th0, commands, radii, v_target, P, fa, aa, am, acl, acd, ts, ys, ths)[3]
 
 
 @njit(**PAR_OPTS)

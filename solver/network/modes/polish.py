@@ -82,6 +82,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     from scipy.optimize import least_squares, minimize
     k = basis.shape[1]
     best = [t_ref, None]
+    stopped = stop if stop is not None else (lambda: False)
 
     def commands(X):
         return np.clip(base[None, :] + X @ basis.T, -span, span)
@@ -108,7 +109,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     ev = Evaluations(values, fd_step, -span, span, None if ends_from is None else differences)
 
     def halt(*_):
-        if stop is not None and stop():
+        if stopped():
             raise StopIteration
     sc = np.ones(k)
     if scaled:   # over the rotating Earth an early knot moves the end altitude ~1e4 x as much as a late one
@@ -132,8 +133,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
                        options=dict(maxiter=max_iterations, ftol=1e-6), callback=halt)
     x_end = np.clip(sc * fit.x, -span, span)
     F = ev.value(x_end)
-    if not (stop is not None and stop()) and not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M
-                                                  and abs(F[2]) <= POLISH_GAMMA_FRACTION):
+    if not stopped() and not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M and abs(F[2]) <= POLISH_GAMMA_FRACTION):
         # The optimiser stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.
         scale = np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION])
         least_squares(lambda c: ev.value(c)[1:] * scale, x_end, jac=lambda c: ev.jacobian(c)[1:] * scale[:, None],

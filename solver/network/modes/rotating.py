@@ -223,10 +223,10 @@ class RotatingModel(DynamicModel):
         tol_v, tol_g = self.problem.tolerances
         span = self.problem.constraints.alpha_max
         t = states[j0:last, S_T]   # each arc's start time
-        tau = (t - t[0]) / max(t[-1] - t[0], 1e-9)
         k = min(REFINE_KNOTS, N)
-        basis = (np.maximum(0.0, 1.0 - np.abs(tau[:, None] - np.linspace(0.0, 1.0, k)[None, :]) * (k - 1))
-                 if k > 1 else np.ones((N, 1)))
+        basis = hat_basis(t, t[0], k)
+        if basis is None:   # a single arc
+            basis = np.ones((N, 1))
 
         def commands(c):
             return np.clip(base + basis @ c, -span, span)

@@ -1,14 +1,31 @@
-"""Command line: `explore` (the default), `solve`, `compare` and `study`."""
+"""Command line: `explore` (the default), `solve`, `compare`, `study` and `cache`.
+
+Exit codes of `solve` (the README's table): one per status, so a script can tell them apart.
+"""
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 
-from solver import ProblemError, mode_of, solve, summary_rows
+from solver import ProblemError, __version__, mode_of, solve, summary_rows
 
 from .problem_args import add_problem_args, problem_from_args
+
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2            #: a one-line error naming the field, its range and the value
+EXIT_NO_VIEWER = 6            #: --connect: no Rerun viewer listening
+EXIT_INTERRUPTED = 130        #: Ctrl+C (128 + SIGINT)
+#: `solve`: the exit code of each status.
+STATUS_EXIT = {"optimal": EXIT_OK, "unreachable": 1, "tolerance_not_met": 3, "infeasible": 4, "undecided": 5,
+               "cancelled": EXIT_INTERRUPTED}
+EXIT_STUDY_ALL_FAILED = 1     #: `study`: no sample got an answer (every one invalid or an error)
+STUDY_FAILED = ("invalid", "error")
+
+log = logging.getLogger("explorer.cli")
 
 
 def print_summary(sol, file=sys.stdout) -> None:
@@ -53,7 +70,7 @@ def cmd_solve(args) -> int:
                          indent=1))
     if args.polish:
         polish(prob, sol, args.polish_mesh, args.out)
-    return 0 if sol.status in ("optimal", "tolerance_not_met") else 1
+    return STATUS_EXIT.get(sol.status, 1)
 
 
 def _mesh(text: str) -> tuple[int, int]:
@@ -174,10 +191,10 @@ def cmd_study(args) -> int:
                         progress=not args.quiet)
     except StudyError as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"interrupted: the finished samples are in {out}; `--resume` continues the study", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     n = res.table.num_rows
     rate = f" ({res.computed / res.wall_time_s:.2f} samples/s)" if res.computed and res.wall_time_s > 0 else ""
     print(f"study {spec.name}: {n} samples ({res.computed} run now) in {res.wall_time_s:.1f} s"
@@ -187,7 +204,31 @@ def cmd_study(args) -> int:
         solved = n - res.counts.get("invalid", 0)
         print(f"the vehicle {reach_statement(res.counts.get(REACHED, 0), solved)}")
     print(f"wrote {', '.join(sorted(p.name for p in res.paths.values()))}, results.parquet, results.csv in {out}")
-    return 0
+    if n and sum(res.counts.get(k, 0) for k in STUDY_FAILED) == n:
+        print(f"error: every sample failed ({', '.join(f'{k} {res.counts[k]}' for k in STUDY_FAILED if k in res.counts)}); "
+              f"see the message column of {out / 'results.csv'}", file=sys.stderr)
+        return EXIT_STUDY_ALL_FAILED
+    return EXIT_OK
+
+
+def cmd_cache(args) -> int:
+    """Where the compiled kernels live; --prune removes other versions' folders unused for --max-age-days."""
+    from solver.model import jitcache
+    import os
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        print(f"NUMBA_CACHE_DIR is set: Numba keeps every kernel in {os.environ['NUMBA_CACHE_DIR']}")
+        return EXIT_OK
+    here = jitcache.cache_dir()
+    size = sum(p.stat().st_size for p in here.rglob("*") if p.is_file()) if here.is_dir() else 0
+    others = sorted(d for d in here.parent.glob("?" * jitcache.KEY_LENGTH) if d.is_dir() and d != here) \
+        if here.parent.is_dir() else []
+    print(f"kernel cache: {here} ({size / 1e6:.1f} MB{'' if here.is_dir() else ', not built yet'}); "
+          f"{len(others)} other version(s) beside it (${jitcache.CACHE_ROOT_ENV} moves them)")
+    if args.prune:
+        gone = jitcache.prune(here, args.max_age_days)
+        print(f"pruned {len(gone)} folder(s) unused for {args.max_age_days:g} days" +
+              "".join(f"\n  {d}" for d in gone))
+    return EXIT_OK
 
 
 def _positive_int(text: str) -> int:
@@ -211,16 +252,26 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
 
 
+def _log_flags() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    g = common.add_mutually_exclusive_group()
+    g.add_argument("--verbose", "-v", action="store_true", help="log the solver's and the baselines' progress")
+    g.add_argument("--quiet", "-q", action="store_true", help="no progress bar; log errors only")
+    return common
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = Parser(prog="ascent-network", description="Launch-vehicle ascent trajectories on a layered network.")
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    common = _log_flags()
     sub = ap.add_subparsers(dest="command", parser_class=Parser)
-    ex = sub.add_parser("explore", help="open the 3D explorer in the browser (the default)")
+    ex = sub.add_parser("explore", help="open the 3D explorer in the browser (the default)", parents=[common])
     ex.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1; 0.0.0.0 exposes it)")
     ex.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 picks a free one)")
     ex.add_argument("--out", type=Path, default=Path("out"), help="folder for saved results and recordings")
     add_problem_args(ex)
     ex.set_defaults(func=cmd_explore)
-    so = sub.add_parser("solve", help="solve headless and print the summary")
+    so = sub.add_parser("solve", help="solve headless and print the summary", parents=[common])
     add_problem_args(so)
     so.add_argument("--out", type=Path, default=Path("out"), help="write solution.json/.npz/.csv here")
     so.add_argument("--rrd", type=Path, default=None, help="write a Rerun recording to this .rrd file")
@@ -229,21 +280,21 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--rrd-max-points", type=int, default=4000, metavar="N",
                     help="recording: at most N labels and grid nodes per layer, evenly decimated (0: all; default 4000)")
     so.add_argument("--json", action="store_true", help="also print the summary as JSON")
-    so.add_argument("--quiet", action="store_true", help="no progress bar")
     so.add_argument("--polish", action="store_true",
                     help="then run direct collocation (CasADi + IPOPT) from the network solution and print its "
                          "local optimum next to the network's; writes polished.json/.csv into --out")
     so.add_argument("--polish-mesh", type=_mesh, default=None, metavar="N1,N2",
                     help="collocation intervals of stage 1 and stage 2 for --polish (default 120,180)")
     so.set_defaults(func=cmd_solve)
-    co = sub.add_parser("compare", help="network vs GA vs collocation report")
+    co = sub.add_parser("compare", help="network vs GA vs collocation report", parents=[common])
     add_problem_args(co)
     co.add_argument("--out", type=Path, default=Path("out/compare"), help="report folder")
     co.add_argument("--ga-generations", type=int, default=100)
     co.add_argument("--ga-population", type=int, default=50)
     co.add_argument("--seed", type=int, default=1)
     co.set_defaults(func=cmd_compare)
-    st = sub.add_parser("study", help="a trade study and/or Monte Carlo dispersion on Dask (docs/STUDIES.md)")
+    st = sub.add_parser("study", help="a trade study and/or Monte Carlo dispersion on Dask (docs/STUDIES.md)",
+                        parents=[common])
     st.add_argument("spec", type=Path, metavar="SPEC.toml", help="the study spec (assets/studies/*.toml)")
     st.add_argument("--out", type=Path, default=None,
                     help="folder for results.parquet/.csv and report.md (default out/<spec name>)")
@@ -254,32 +305,51 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--resume", action="store_true", help="continue the study in --out: skip its finished samples")
     st.add_argument("--batch-size", type=_positive_int, default=None, metavar="N",
                     help="samples per Dask task (default: sized to about 10 s of solving)")
-    st.add_argument("--quiet", action="store_true", help="no progress bar")
     st.set_defaults(func=cmd_study)
+    ca = sub.add_parser("cache", help="where the compiled Numba kernels live; --prune removes old versions' folders",
+                        parents=[common])
+    ca.add_argument("--prune", action="store_true", help="remove other versions' kernel folders unused for a while")
+    ca.add_argument("--max-age-days", type=float, default=30.0, metavar="DAYS",
+                    help="--prune: folders untouched this long (default 30)")
+    ca.set_defaults(func=cmd_cache)
     return ap
+
+
+def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
+    """The command line's logging: warnings by default, the progress of the solver and the baselines with
+    --verbose, errors only with --quiet. Library code only logs; this is the one place that sets levels."""
+    level = logging.DEBUG if verbose else logging.ERROR if quiet else logging.WARNING
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    for name in ("solver", "explorer"):
+        lg = logging.getLogger(name)
+        lg.handlers[:] = [handler]
+        lg.setLevel(level)
+        lg.propagate = False
 
 
 def main(argv=None) -> int:
     ap = build_parser()
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+    if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
         argv = ["explore", *argv]
     args = ap.parse_args(argv)
     if args.command is None:
         ap.print_help()
-        return 0
+        return EXIT_OK
+    configure_logging(args.verbose, args.quiet)
     try:
         return args.func(args)
     except ProblemError as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except BrokenPipeError:        # the output was piped into a reader that stopped (head)
-        return 0
+        return EXIT_OK
     except ConnectionError as e:   # --connect: no Rerun viewer listening
         print(f"error: {e}", file=sys.stderr)
-        return 3
+        return EXIT_NO_VIEWER
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

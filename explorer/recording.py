@@ -41,6 +41,7 @@ import rerun.blueprint as rrb
 
 from solver import Problem, Solution, mode_of, summary_rows
 from solver.network.layout import S_BETA, S_R, S_T, S_XTRACK
+from solver.network.modes.polish import POLISH_ALTITUDE_TOL_M
 
 from .panels import attitude, diagnosis_text, envelope_text
 from .scene import (EARTH_TEXTURE, VIRIDIS_STOPS, Plane, RotatingFrame, eci_flight_xyz, flight_raan, is_eci_flight,
@@ -141,18 +142,20 @@ def plane_points(problem: Problem, r, beta) -> np.ndarray:
     return (r * (np.cos(beta) * u_site + np.sin(beta) * u_dr)).astype(np.float32)
 
 
+LAYER_REACHED_TOL_M = POLISH_ALTITUDE_TOL_M   #: m, a waypoint this close below a layer has reached it
 LAYER_ARC_SPAN_RAD = 0.7        # rad (40 deg), the layers drawn for a mode whose labels land anywhere
 
 
 def layer_crossings(r: np.ndarray, radii: np.ndarray, n_path: int) -> tuple[np.ndarray, np.ndarray]:
-    """(layer j, waypoint k) pairs: the first waypoint at or above each layer the trajectory reaches.
+    """(layer j, waypoint k) pairs: the first waypoint at or above each layer the trajectory reaches, to
+    LAYER_REACHED_TOL_M (a polished ascent ends that close to the top layer, not always above it).
 
     With one waypoint per layer on the path (a fixed-node mode), waypoint j is layer j.
     """
     r = np.asarray(r, float)
     if r.size == n_path:
         return np.arange(r.size), np.arange(r.size)
-    k = np.searchsorted(np.maximum.accumulate(r), np.asarray(radii, float) * (1 - 1e-9))
+    k = np.searchsorted(np.maximum.accumulate(r), np.asarray(radii, float) - LAYER_REACHED_TOL_M)
     j = np.flatnonzero(k < r.size)
     return j, k[j]
 
@@ -319,7 +322,7 @@ def default_blueprint(problem: Problem, timeline: str = "flight_time",
     text = rrb.Tabs(rrb.TextDocumentView(name="Summary", origin="/summary", contents="/summary"),
                     rrb.TextDocumentView(name="Problem", origin="/problem"), name="text")
     layout = rrb.Horizontal(rrb.Vertical(scene, text, row_shares=[3, 1]), figures, column_shares=[3, 2])
-    return rrb.Blueprint(layout, rrb.TimePanel(state="collapsed", timeline=timeline, play_state="following"),
+    return rrb.Blueprint(layout, rrb.TimePanel(state="collapsed", timeline=timeline),
                          rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"),
                          collapse_panels=False)
 

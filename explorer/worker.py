@@ -7,11 +7,13 @@ of superseded requests are dropped, so what reaches the screen always belongs to
 """
 from __future__ import annotations
 
+import logging
 import threading
 import time
-import traceback
 from dataclasses import dataclass, field
 from typing import Any, Callable
+
+log = logging.getLogger(__name__)
 
 DEBOUNCE_S = 0.15   # s, quiet time after the last change before a solve starts
 
@@ -49,6 +51,7 @@ class SolveWorker:
         self._next_id = 1
         self._last_submit = -float("inf")
         self.completed = 0                  #: results delivered to on_done
+        self.started = 0                    #: requests taken off the queue and solved
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
 
     def start(self) -> None:
@@ -117,6 +120,7 @@ class SolveWorker:
                 self._pending = None
                 self._running = req
                 self._cancel = threading.Event()
+                self.started += 1
                 return req
 
     def _superseded(self) -> bool:
@@ -147,8 +151,7 @@ class SolveWorker:
                             self._on_done(req, full, None)
                     self.completed += 1
             except Exception as e:    # noqa: BLE001 -- a display error must not kill the worker
-                print(f"explorer: result display failed: {type(e).__name__}: {e}")
-                traceback.print_exc()
+                log.exception("result display failed: %s: %s", type(e).__name__, e)
             finally:
                 with self._cond:
                     self._running = None

@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# Set up and run the whole test suite (the README's test command).
+# Set up and run the whole test suite (the README's test command; .ci/run calls it): a fresh virtual environment
+# with exactly the versions of requirements.lock, Debian's chromium for the browser tests, then pytest.
+# Extra arguments go to pytest. KEEP_VENV=1 keeps the environment and prints where it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. scripts/_venv.sh
 export RERUN_ANALYTICS=0
-if ! command -v chromium >/dev/null 2>&1; then
-  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
-fi
-python -m pip install -q -e ".[test]"
-python -m pytest -q "$@"
+need_chromium
+venv=$(mktemp -d "${TMPDIR:-/tmp}/ascent-test-XXXXXX")
+[ "${KEEP_VENV:-0}" = 1 ] && echo "test environment: $venv/venv" || trap 'rm -rf "$venv"' EXIT
+make_venv "$venv/venv" lock
+"$venv/venv/bin/python" -m pytest -q "$@"

@@ -4,13 +4,14 @@ The public API: load a Problem, solve it, read the Solution. Layers, each import
 solver.model (problem, schema, physics, simulate) <- solver.network (grid, sweep, modes, solve) and
 solver.baselines (GA, collocation) <- this package's API <- explorer.
 """
+from ._version import __version__
 from .model.problem import (AlphaProgram, Constraints, DataFiles, DynamicSettings, Grid, Mission, ModelOptions,
                             Options, Problem, ProblemError, Vehicle, Weights, build_problem, default_problem, flat_values, load_problem)
 from .network.modes import MODES, mode_class, mode_of
 from .network.solution import Solution, summary_rows
 from .network.solve import polish_solution, resimulate_solution, solve
 
-__all__ = ["AlphaProgram", "Constraints", "DataFiles", "DynamicSettings", "Grid", "MODES", "Mission", "ModelOptions",
+__all__ = ["__version__", "AlphaProgram", "Constraints", "DataFiles", "DynamicSettings", "Grid", "MODES", "Mission", "ModelOptions",
            "Options",
            "Problem", "ProblemError", "Solution", "Vehicle", "Weights", "build_problem", "default_problem",
            "flat_values", "load_problem", "mode_class", "mode_of", "polish_solution", "resimulate_solution", "solve", "summary_rows"]

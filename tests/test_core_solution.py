@@ -15,6 +15,7 @@ import pytest
 import solver.network.solution as solution_mod
 import solver.network.sweep as sweep_mod
 from naive import paper_problem
+from explorer.cli import STATUS_EXIT
 from solver import Solution, solve, summary_rows
 from solver.network.layout import NS, S_BETA, S_R
 from solver.model.params import pack
@@ -224,7 +225,6 @@ def test_cli_solve_prints_the_summary_and_writes_files(tmp_path):
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "launch.py", "solve", "--grid.m", "200", "--grid.n", "20", "--grid.K", "20", "--mode", "paper",
                         "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert r.returncode in (0, 1), r.stderr
     assert "Traceback" not in r.stderr
     for row in ("status", "mode", "flight time", "final mass", "max |q alpha|", "re-sim final dV", "arcs evaluated",
                 "labels reached", "message"):
@@ -232,6 +232,6 @@ def test_cli_solve_prints_the_summary_and_writes_files(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["solution.csv", "solution.json", "solution.npz"]
     back = Solution.from_npz(out / "solution.npz")
     assert back.labels.shape == (20, 200) and back.summary["mode"] == "paper"
-    assert (r.returncode == 0) == (back.status in ("optimal", "tolerance_not_met"))
+    assert r.returncode == STATUS_EXIT[back.status], (back.status, r.stderr)
     status_row = next(line for line in r.stdout.splitlines() if line.startswith("status "))
     assert status_row.split() == ["status", back.status]

@@ -199,3 +199,23 @@ def test_dragging_an_alpha_program_slider_reflies_the_eq9_program(browser, dyn_a
             time.sleep(0.1)
     finally:
         page.close()
+
+
+def test_the_record_button_writes_a_recording_rerun_verifies(page, app):
+    """Clicking "Record to Rerun" in the page writes the solution on screen to an .rrd that `rerun rrd verify`
+    accepts, and the page says where it went."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    before = set(app.out.glob("*.rrd"))
+    page.get_by_role("button", name="Record to Rerun").click()
+    page.wait_for_function("() => document.body.innerText.includes('Recording written')", polling=100,
+                           timeout=60_000)
+    (new,) = set(app.out.glob("*.rrd")) - before
+    assert new.name in page.inner_text("body")
+    cli = shutil.which("rerun")
+    cmd = [cli] if cli else [sys.executable, "-m", "rerun"]
+    res = subprocess.run([*cmd, "rrd", "verify", str(new)], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "RERUN_ANALYTICS": "0"})
+    assert res.returncode == 0, res.stdout + res.stderr

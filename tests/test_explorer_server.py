@@ -17,7 +17,7 @@ from explorer import app as app_mod
 from explorer.app import ExplorerApp, run, start_problem
 from explorer.cli import build_parser
 from explorer.scene import POINT_BUDGET, LabelField, Plane
-from explorer.worker import SolveWorker
+from explorer.worker import DEBOUNCE_S, SolveWorker
 from solver import default_problem, mode_class
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -113,16 +113,16 @@ def test_fifty_random_slider_changes_latest_wins(app):
     c = app.controls
     sliders = [(field(app, k), lo, hi) for k, lo, hi in (("weights.W_t", 0.0, 1.0), ("weights.W_V", 0.05, 1.0),
                ("weights.W_gamma", 0.05, 1.0), ("alpha_program.vertical_time", 0.0, 20.0), ("grid.K", 5, 30))]
-    done_before = app.worker.completed
-    t0 = time.monotonic()
+    done_before, started_before = app.worker.completed, app.worker.started
     gaps = np.array([rng.uniform(0.0, 1.0) for _ in range(50)])
     gaps *= 4.5 / gaps.sum()                  # 50 changes spread over 4.5 s, some in quick bursts
+    stamps = []
     for gap in gaps:
         h, lo, hi = rng.choice(sliders)
         v = rng.uniform(lo, hi)
         h.value = int(round(v)) if isinstance(h.value, int) else round(v, 2)
+        stamps.append(time.monotonic())
         time.sleep(gap)
-    assert time.monotonic() - t0 < 5.5
     assert responsive(app)                    # the server answered while solves were being replaced
     assert app.wait_idle(60)
     sol = app.last_solution
@@ -133,7 +133,12 @@ def test_fifty_random_slider_changes_latest_wins(app):
         assert app.shown_solution is sol and drawn(app, sol)
     else:                                     # e.g. infeasible: said so, and the last good one stays, grey
         assert sol.status in app.panels.status.content and app.shown_solution is not sol
-    assert app.worker.completed - done_before < 50    # debounced and superseded requests never reached the screen
+    # Debounce: a solve starts only on a change after a quiet spell (leading edge) or after the last change of a
+    # burst (trailing edge), so at most two starts per pause of DEBOUNCE_S or longer between changes.
+    pauses = int(np.sum(np.diff(stamps) >= DEBOUNCE_S)) + 1
+    started = app.worker.started - started_before
+    assert started <= 2 * pauses, (started, pauses)
+    assert app.worker.completed - done_before <= started    # superseded requests never reached the screen
 
 
 def test_cancel_keeps_last_good_trajectory_grey(app):

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from explorer.cli import STATUS_EXIT
+
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("solver", "explorer", "ascent_assets")
 ASSET_SUFFIXES = (".py", ".toml", ".csv", ".jpg")
@@ -193,9 +195,8 @@ def test_installed_wheel_runs_outside_the_checkout(installed, tmp_path):
     trace = tmp_path / "cli_trace.json"
     r = _run([env_dir / "bin" / "ascent-network", "solve", "--dynamic.layers", "6", "--dynamic.gamma_bins", "16",
               "--dynamic.n_controls", "5", "--quiet", "--out", out], cwd=cwd, ASCENT_WHEEL_TRACE=str(trace))
-    assert r.returncode in (0, 1), f"exit {r.returncode}\n{r.stdout}\n{r.stderr}"
-    assert "status" in r.stdout, r.stdout
     sol = json.loads((out / "solution.json").read_text())
-    assert "status" in sol
+    assert r.returncode == STATUS_EXIT[sol["status"]], f"exit {r.returncode}\n{r.stdout}\n{r.stderr}"
+    assert "status" in r.stdout, r.stdout
     mods = _assert_from_wheel(trace, site)
     assert "explorer.cli" in mods and "solver.network.modes.dynamic" in mods

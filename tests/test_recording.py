@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 
@@ -21,6 +22,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from explorer import recording as R
+from explorer.cli import EXIT_NO_VIEWER, STATUS_EXIT
 from solver import default_problem, solve
 from solver import mode_of
 from solver.network.layout import S_BETA, S_R
@@ -329,7 +331,8 @@ def test_cli_solve_writes_rrd(tmp_path, capsys):
     path = tmp_path / "cli.rrd"
     rc = main(["solve", "--mode", "paper", "--grid.m", "120", "--grid.n", "12", "--grid.K", "20", "--quiet", "--no-resim",
                "--out", str(tmp_path / "out"), "--rrd", str(path), "--rrd-max-points", "40"])
-    assert rc in (0, 1)
+    status = json.loads((tmp_path / "out" / "solution.json").read_text())["status"]
+    assert rc == STATUS_EXIT[status]
     assert f"wrote RRD  {path}" in capsys.readouterr().out
     rrd = Rrd(path)
     times, pos = rrd.rows("/world/labels", "Points3D:positions", "layer")
@@ -362,8 +365,8 @@ def test_dynamic_mode_recording(tmp_path):
     lt, hl = rrd.rows("/flight/h_km", "Scalars:scalars", "layer")
     assert lt == list(range(len(lt))) and len(lt) == len(sol.path)
     radii_km = mode_of(prob).layer_radii(prob)[: len(lt)] / 1e3
-    # at or above each layer, to layer_crossings' relative tolerance (1e-9 of the radius: ~6 mm)
-    assert np.all(np.asarray([v[0] for v in hl]) + prob.mission.R0 / 1e3 >= radii_km * (1 - 1e-9) - 1e-6)
+    # at or above each layer, to layer_crossings' tolerance (a polished end lies within 1 m of the top layer)
+    assert np.all(np.asarray([v[0] for v in hl]) + prob.mission.R0 / 1e3 >= radii_km - R.LAYER_REACHED_TOL_M / 1e3)
     assert rrd_verify(path).returncode == 0
 
 
@@ -387,7 +390,7 @@ def test_cli_connect_without_viewer_is_a_clean_error(tmp_path, capsys):
     from explorer.cli import main
     rc = main(["solve", "--mode", "paper", "--grid.m", "50", "--grid.n", "5", "--grid.K", "10", "--quiet", "--no-resim",
                "--out", str(tmp_path), "--connect", f"rerun+http://127.0.0.1:{_free_port()}/proxy"])
-    assert rc == 3 and "no Rerun viewer" in capsys.readouterr().err
+    assert rc == EXIT_NO_VIEWER and "no Rerun viewer" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(shutil.which("rerun") is None, reason="needs the rerun CLI")

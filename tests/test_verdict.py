@@ -72,17 +72,18 @@ def test_relaxations_change_only_their_limit():
     assert prop.constraints == p.constraints
 
 
-@pytest.mark.parametrize("sections", [
-    dict(constraints=dict(alpha_max=10 * DEG)),                 # the crash: refinement bounds
-    dict(constraints=dict(pitch_rate_max=0.2 * DEG)),
-    dict(constraints=dict(pitch_rate_max=None)),
-    dict(mission=dict(h_f=120e3)),
-    dict(options=dict(speed_tolerance=None, gamma_tolerance=None)),
+@pytest.mark.parametrize("sections, status, says", [
+    # alpha_max 10 deg once crashed the refinement's bounds; the vehicle cannot turn over with it.
+    (dict(constraints=dict(alpha_max=10 * DEG)), "unreachable", "flight-path angle"),
+    (dict(constraints=dict(pitch_rate_max=0.2 * DEG)), "unreachable", "flight-path angle"),
+    (dict(constraints=dict(pitch_rate_max=None)), "optimal", ""),
+    (dict(mission=dict(h_f=120e3)), "unreachable", "flight-path angle"),    # too low to turn over in time
+    (dict(options=dict(speed_tolerance=None, gamma_tolerance=None)), "optimal", "goal reached"),
 ])
-def test_edge_problems_end_in_a_status(sections):
+def test_edge_problems_end_in_their_status(sections, status, says):
     sol = solve(default_problem(dynamic=SMALL, **sections))
-    assert sol.status in ("optimal", "unreachable", "tolerance_not_met", "infeasible")
-    assert sol.message
+    assert sol.status == status, sol.message
+    assert sol.message and says in sol.message
 
 
 # ---- the verdict's branches, with a stand-in solver (no sweep: what settle decides from the envelopes)

@@ -19,6 +19,7 @@ closed form below 86 km, the table above) and from problem.aero; the re-flight u
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -30,6 +31,8 @@ from ..model.physics import atmosphere_v
 from ..model.problem import Problem
 from ..model.simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, fly, initial_state
 from .common import resimulate_baseline, terminal_summary, trajectory_from_states
+
+log = logging.getLogger(__name__)
 
 DEGREE = 3                   # collocation points per interval (Radau)
 N1_DEFAULT = 120             # intervals in phase 1 (stage 1, fixed 81.9 s)
@@ -518,9 +521,9 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
             iters += max(it, 0)
             stages.append(dict(q_alpha_factor=fac, aero=prog.aero_interp, success=ok, status=status, iterations=it,
                                t_f=vals["tf"], wall_time_s=w))
-            if verbose:
-                print(f"collocation [{g}] x{fac:g} q*alpha, {prog.aero_interp} aero: {status}, {it} iterations, "
-                      f"t_f = {vals['tf']:.3f} s, {w:.1f} s")
+            log.log(logging.INFO if verbose else logging.DEBUG,
+                    "collocation [%s] x%g q*alpha, %s aero: %s, %d iterations, t_f = %.3f s, %.1f s",
+                    g, fac, prog.aero_interp, status, it, vals["tf"], w)
         runs.append(CollocationRun(guess=g, stages=stages, success=ok and stages[-1]["q_alpha_factor"] == 1.0,
                                    status=status, t_f=vals["tf"], wall_time_s=wall, iterations=iters, solution=vals))
         if stop_at_first and runs[-1].success:

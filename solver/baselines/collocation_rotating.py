@@ -23,6 +23,7 @@ The optimum's attitude history is re-flown with fly_rotating (solve_ivp, the exa
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -41,6 +42,8 @@ from .collocation import (AERO_EXACT, AERO_SMOOTH, CONTINUATION, DEGREE, H_HI_M,
                           CollocationResult, CollocationRun, _radau, casadi_tables, phase_values, set_phase_guess,
                           solve_opti, track_attitude)
 from .common import REFLIGHT_SAMPLE_S, terminal_summary
+
+log = logging.getLogger(__name__)
 
 N1_DEFAULT = 120             # intervals in phase 1 (stage 1, fixed duration)
 N2_DEFAULT = 180             # intervals in phase 2 (stage 2, free end time)
@@ -505,10 +508,10 @@ def solve_collocation_rotating(problem: Problem, network=None, guesses=("network
             stages.append(dict(q_alpha_factor=fac, aero=prog.aero_interp, n_intervals=list(prog.n), success=ok,
                                status=status, iterations=it, t_f=vals["tf"], azimuth_deg=math.degrees(vals["az"]),
                                wall_time_s=w))
-            if verbose:
-                print(f"rotating collocation [{g}] {prog.n[0]} + {prog.n[1]} intervals, x{fac:g} q*alpha, "
-                      f"{prog.aero_interp} aero: {status}, {it} iterations, t_f = {vals['tf']:.3f} s, "
-                      f"Az = {math.degrees(vals['az']):.4f} deg, {w:.1f} s")
+            log.log(logging.INFO if verbose else logging.DEBUG,
+                    "rotating collocation [%s] %d + %d intervals, x%g q*alpha, %s aero: %s, %d iterations, "
+                    "t_f = %.3f s, Az = %.4f deg, %.1f s", g, prog.n[0], prog.n[1], fac, prog.aero_interp, status, it,
+                    vals["tf"], math.degrees(vals["az"]), w)
         # Success: every solve of the chain converged (the polish's acceptable level is lenient: see
         # POLISH_IPOPT_OPTIONS_ROTATING), and the last one at the actual limit.
         success = all(st["success"] for st in stages) and stages[-1]["q_alpha_factor"] == 1.0

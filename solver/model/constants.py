@@ -16,7 +16,7 @@ T_SEA_LEVEL_K = 288.15          # K
 R_EARTH_GEOPOT_M = 6356766.0    # m, radius used for geopotential altitude in US 1976
 
 # One Numba policy for every kernel: cached, released GIL, no fastmath.
-jitcache.configure()   # before any kernel is defined: the cache folder is keyed by the solver's source
+jitcache.install()   # before any kernel is defined: the solver's kernels cache in a folder keyed by its source
 NUMBA_OPTS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 PAR_OPTS = dict(NUMBA_OPTS, parallel=True)   # the per-layer prange kernels
 

@@ -13,7 +13,8 @@ Each method is timed on its own computation, without the continuous re-simulatio
 "method s" is that computation; "call s" the whole call (the GA's includes a compile check and its
 re-simulation, the collocation's its re-simulation). Ratios (of "method s") are to the network's dynamic mode (and to its paper mode) from the same run; absolute times sit next
 to them. The machine load (os.getloadavg) is recorded before and after: other processes on a 2-core machine
-inflate every number. Results: a table on stdout and bench/results/compare_bench.json.
+inflate every number. Results: a table on stdout, bench/results/compare_bench.json and its section of
+docs/BENCHMARKS.md.
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
-from results_io import timed, write_results  # noqa: E402
+from results_io import add_docs_flag, fmt, md_table, publish, timed, write_results  # noqa: E402
 RESULTS = ROOT / "bench" / "results" / "compare_bench.json"
 
 
@@ -39,6 +40,32 @@ def case(prob, entry: dict, times: list, method_times: list, **extra) -> dict:
                 method_median_s=statistics.median(method_times), **extra)
 
 
+def section(data: dict) -> tuple[str, str, str]:
+    """(name, title, markdown) of this bench's section of docs/BENCHMARKS.md, from its results JSON: the wall-time
+    ratios first, then the times and what each method reached."""
+    rows = []
+    for c in data.get("cases", []):
+        margin = c.get("propellant_margin_kg")
+        qa, lim = c.get("max_q_alpha"), c.get("q_alpha_limit")
+        over = qa / lim if qa is not None and lim else None
+        qa = fmt(qa, ".0f") + (f" ({over:.2f}x the limit)" if over is not None and over > 1.001 else "")
+        rows.append([c["method"], fmt(c.get("x_network_dynamic"), ".2f"), fmt(c.get("x_network_paper"), ".2f"),
+                     fmt(c.get("method_median_s"), ".2f"), fmt(c.get("wall_median_s"), ".2f"), c.get("status", "?"),
+                     "none" if margin is None else fmt(margin, ".1f"), fmt(c.get("dV_pct"), "+.2f"),
+                     fmt(c.get("dgamma_deg"), "+.2f"), qa, f"{c['evaluations']:,} {c['evaluations_kind']}"
+                     if c.get("evaluations") is not None else "n/a"])
+    note = (f"The default problem, median of {data.get('repeats', '?')} run(s) a method. \"method s\" is the method's own "
+            "computation (the network's sweep and backtracking, the GA's optimisation, the collocation's NLP build, "
+            "continuation and polish from the linear guess), without the re-simulation check; \"call s\" is the "
+            "whole call. The ratios are of \"method s\" to the network's dynamic and paper modes in the same run. "
+            "The margin is the stage-2 propellant left when the method's own final state is within the terminal "
+            "tolerances (0.5 % in V, 0.5 deg in gamma).")
+    return ("compare_bench", "Network, GA and collocation side by side (`python bench/compare_bench.py`)",
+            md_table(["method", "x network-dynamic", "x network-paper", "method s", "call s", "status", "margin kg",
+                      "dV %", "dgamma deg", "max |q alpha| Pa rad", "evaluations"], rows)
+            + "\n\n" + note)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=1)
@@ -47,6 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--skip", nargs="*", default=[], choices=["paper", "dynamic", "ga", "collocation"])
     ap.add_argument("--out", type=Path, default=RESULTS)
+    add_docs_flag(ap)
     a = ap.parse_args(argv)
 
     from solver import default_problem, solve
@@ -58,8 +86,8 @@ def main(argv=None) -> int:
         if mode in a.skip:
             continue
         p = prob.replace(options={"mode": mode, "resimulate": False})
-        solve(p)   # warm-up: Numba cache
-        times, sol = timed(lambda: solve(p), a.repeats)
+        solve(p, certify=False)   # warm-up: Numba cache
+        times, sol = timed(lambda: solve(p, certify=False), a.repeats)
         cases.append(case(p, dict(method=f"network-{mode}", kind="network", solution=sol), times, times,
                           sweep_s=sol.summary["solve_time_s"]))
         print(f"network-{mode}: {statistics.median(times):.2f} s", flush=True)
@@ -105,6 +133,7 @@ def main(argv=None) -> int:
               f"{f(c['x_network_paper'], '9.2f')}  {c['evaluations']:>12,} {c['evaluations_kind']:<17}  {c['status']}")
     write_results(a.out, load0, repeats=a.repeats, problem=prob.source, cases=cases)
     print(f"\nwrote {a.out}")
+    publish(section, a.out, load0, a.no_docs)
     return 0
 
 

@@ -15,6 +15,9 @@ page's own render time: software WebGL here).
     python bench/explorer_latency.py --out bench/results/explorer_latency_dynamic.json
     python bench/explorer_latency.py --slider alpha_program.alpha_max --values 3 7   # A1 (deg): also times
                                                           # the eq 9 program flight that follows the result
+
+Each run rewrites its section of docs/BENCHMARKS.md (explorer_latency_paper, _dynamic or _rotating, by the start
+problem; --no-docs leaves it).
 """
 from __future__ import annotations
 
@@ -32,10 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from explorer.app import SOLVER_THREADS, ExplorerApp, start_problem  # noqa: E402
-from explorer.cli import build_parser  # noqa: E402
-from solver import mode_of  # noqa: E402
-from solver.model import schema  # noqa: E402
+from results_io import add_docs_flag, fmt, md_table, write_benchmarks_section  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking"]
@@ -89,6 +89,47 @@ def frame_has(payload, key: bytes) -> bool:
     return key in inner
 
 
+def _finite(xs) -> list[float]:
+    return [x for x in (xs or []) if x is not None and math.isfinite(x)]
+
+
+def _median(xs) -> float | None:
+    xs = _finite(xs)
+    return statistics.median(xs) if xs else None
+
+
+def label_of(data: dict) -> str:
+    """paper, dynamic or rotating: which start problem the results are of."""
+    if data.get("label"):
+        return data["label"]
+    problem = data.get("problem", "")
+    return "rotating" if "rotating" in problem else (problem.split() or ["dynamic"])[0]
+
+
+def section(data: dict) -> tuple[str, str, str]:
+    """(name, title, markdown) of one start problem's section of docs/BENCHMARKS.md, from its results (the JSON
+    --out writes, or the same fields in memory)."""
+    label = label_of(data)
+    target, arrived = data.get("target_s", TARGET_S), _median(data.get("arrived_s"))
+    wire = _finite(data.get("arrived_s"))
+    row = [data.get("problem", "?"), data.get("slider", "weights.W_t"),
+           fmt(arrived / target if arrived is not None and target else None, ".2f"), fmt(arrived, ".2f"),
+           fmt(max(wire) if wire else None, ".2f"), fmt(_median(data.get("no_browser_s")), ".2f"),
+           fmt(_median(data.get("server_pushed_s")), ".2f"), fmt(_median(data.get("solve_s")), ".2f"),
+           fmt(_median(data.get("dom_s")), ".2f"), fmt(_median(data.get("program_shown_s")), ".2f", "not re-flown")]
+    n = len(data.get("arrived_s") or [])
+    note = (f"{n} changes of the slider, medians. \"arrived\" is the websocket frame with the new trajectory reaching "
+            f"headless Chromium, against the {target:g} s target; \"no browser\" is the result pushed with no page "
+            "connected; \"solve\" the solve inside the app (before its polish and re-simulation, which follow); "
+            "\"DOM\" the page showing it, which adds software WebGL rendering. Solver threads: "
+            f"{data.get('solver_threads', '?')}; browser {'pinned to its own core(s)' if data.get('pinned') else 'sharing the cores'}; "
+            f"viewport {data.get('viewport', '?')}.")
+    table = md_table(["start problem", "slider", "arrived / target", "arrived, median (s)", "arrived, max (s)",
+                      "no browser (s)", "server pushed (s)", "solve (s)", "DOM (s)", "eq 9 program shown (s)"], [row])
+    return (f"explorer_latency_{label}", f"Explorer latency, {label} start problem (`python bench/explorer_latency.py`)",
+            table + "\n\n" + note)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=10)
@@ -103,6 +144,7 @@ def main() -> int:
     ap.add_argument("--values", type=float, nargs=2, default=None, metavar=("A", "B"),
                     help="the two values it alternates between, in the field's unit (default 0.30 0.70; the "
                          "no-browser run uses points 1/8 of the way in from each)")
+    add_docs_flag(ap)
     a = ap.parse_args()
     global SLIDER
     SLIDER = a.slider
@@ -111,6 +153,10 @@ def main() -> int:
     load = os.getloadavg()
     chromium = CHROMIUM if a.no_pin else pin_cores()
     from playwright.sync_api import sync_playwright
+
+    from explorer.app import SOLVER_THREADS, ExplorerApp, start_problem
+    from explorer.cli import build_parser
+    from solver import mode_of
 
     argv = ["explore", "--port", "0", "--out", str(ROOT / "out" / "bench")]
     if a.mode:
@@ -181,14 +227,19 @@ def main() -> int:
               f"{statistics.median([x for x in alone_prog if math.isfinite(x)] or [math.nan]):.3f} s)")
     else:
         print(f"  eq 9 program: not re-flown ({SLIDER} does not change its inputs)")
+    fields = dict(problem=mode_of(prob).describe(prob),
+                  label="rotating" if prob.model.dynamics == "rotating" else prob.options.mode, viewport=a.size,
+                  solver_threads=SOLVER_THREADS, pinned=not a.no_pin, target_s=TARGET_S, slider=SLIDER, values=[va, vb],
+                  no_browser_s=alone, server_pushed_s=server, solve_s=solve_t, arrived_s=wire, dom_s=lat,
+                  program_shown_s=prog_t, program_no_browser_s=alone_prog, arrived_median_s=med,
+                  met=bool(med <= TARGET_S))
     if a.out is not None:
         from results_io import write_results
-        write_results(a.out, load, problem=mode_of(prob).describe(prob), viewport=a.size, solver_threads=SOLVER_THREADS,
-                      pinned=not a.no_pin, target_s=TARGET_S, slider=SLIDER, values=[va, vb], no_browser_s=alone,
-                      server_pushed_s=server, solve_s=solve_t, arrived_s=wire, dom_s=lat, program_shown_s=prog_t,
-                      program_no_browser_s=alone_prog, arrived_median_s=med,
-                      met=bool(med <= TARGET_S))
+        write_results(a.out, load, **fields)
         print(f"results: {a.out}")
+    if not a.no_docs:
+        path = write_benchmarks_section(*section(fields), load_before=load)
+        print(f"rewrote its section of {path}")
     return 0
 
 
@@ -197,6 +248,7 @@ SLIDER = "weights.W_t"    #: the schema key of the slider moved (--slider)
 
 def start_value(prob):
     """The start problem's SI value of the slider's field."""
+    from solver.model import schema
     spec = next(s for s in schema.all_specs() if s.key == SLIDER)
     return getattr(getattr(prob, spec.section), spec.attr)
 

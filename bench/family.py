@@ -6,19 +6,22 @@
     python bench/family.py --quick --members 00_default # small collocation mesh, one network solve
     python bench/family.py --no-collocation             # the network only
     python bench/family.py --reuse-collocation bench/results/family.json   # the network; collocation rows from a run
+    python bench/family.py --random 12 --seed 1 --seed 2 --seed 3   # random problems instead (bench/random_family.py)
 
 The collocation rows of a previous run can be reused (--reuse-collocation): they do not depend on the network's
 code except through the "network" guess, and the best margin is the reference. The JSON then records the file,
-its date and the members whose file changed since (their rows are not reused).
+the time of the run the rows came from and the members whose file changed since (their rows are not reused).
 
-Each member file is solved as it is (solver.solve(load_problem(path)): the default grid, re-simulation on),
+Each member file is solved as it is by the network (solver.solve(load_problem(path), certify=False): the default
+grid, re-simulation on),
 then by direct collocation (solver.baselines.collocation) from each initial guess: "linear", "program" and
 "network" (the network's Solution as the guess, where the collocation module supports it). A guess runs as
 its own solve_collocation call, so its status, wall time (NLP build included) and margin are its own. The
 margin is the stage-2 propellant left at the goal. Collocation imposes the same limits as the network (q*alpha,
 alpha_max and, in the collocation module's attitude formulation, the pitch-rate limit; the JSON records which
 formulation ran), so its best margin is the reference the network's margin is measured against.
-Results: bench/results/family.json and a markdown table, bench/results/family.md (also on stdout).
+Results: bench/results/family.json, a markdown table in bench/results/family.md (also on stdout) and its
+section of docs/BENCHMARKS.md.
 """
 from __future__ import annotations
 
@@ -37,7 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
-from results_io import timed, write_results  # noqa: E402
+from results_io import add_docs_flag, md_table, publish, timed, write_results  # noqa: E402
 
 FAMILY = ROOT / "assets" / "vehicles" / "family"
 RESULTS = ROOT / "bench" / "results" / "family.json"
@@ -83,7 +86,7 @@ def reason(sol) -> str:
 def run_network(path: Path, repeats: int) -> tuple[dict, object]:
     from solver import load_problem, solve
     prob = load_problem(path)
-    times, sol = timed(lambda: solve(prob), repeats)
+    times, sol = timed(lambda: solve(prob, certify=False), repeats)
     s = sol.summary
     row = dict(status=sol.status, message=sol.message, refined=bool(s.get("refined")), polished=bool(s.get("polished")),
                polish_gain_kg=_num((s.get("polish") or {}).get("gain_kg")),
@@ -166,32 +169,55 @@ def _f(x, fmt: str) -> str:
 
 
 def table(rows: dict[str, dict], collocation: bool) -> str:
-    head = "| member | status | margin kg | \\|dV\\| % | \\|dgamma\\| deg | max pitch rate deg/s | solve s |"
+    """One row a member; the ratio to the best collocation margin first, then the network's and collocation's
+    figures and, for a member the network does not reach, its reason."""
+    head = ["member"] + (["network / collocation %"] if collocation else []) + [
+        "status", "margin kg", "|dV| %", "|dgamma| deg", "max pitch rate deg/s", "solve s"]
     if collocation:
-        head += " best collocation kg (guess) | " + " | ".join(f"{g} status, s" for g in GUESSES) + \
-                " | network / collocation % |"
-    head += " reason (not optimal) |"
-    out = [head, "|" + "---|" * (head.replace("\\|", "").count("|") - 1)]
+        head += ["best collocation kg (guess)"] + [f"{g} status, s" for g in GUESSES]
+    head += ["reason (not optimal)"]
+    out = []
     for name, r in rows.items():
         n = r["network"]
         how = ", ".join(w for w, on in (("refined", n.get("refined")), ("polished", n.get("polished"))) if on)
-        line = (f"| {name} | {n['status']}{f' ({how})' if how else ''} | {_f(n['margin_kg'], '.1f')} "
-                f"| {_f(n['dV_pct'], '.3f')} | {_f(n['dgamma_deg'], '.3f')} | {_f(n['max_pitch_rate_deg_s'], '.2f')} "
-                f"| {n['solve_s']:.2f} |")
+        line = [name] + ([_f(r.get("network_over_collocation_pct"), ".1f")] if collocation else []) + [
+            f"{n['status']}{f' ({how})' if how else ''}", _f(n["margin_kg"], ".1f"), _f(n["dV_pct"], ".3f"),
+            _f(n["dgamma_deg"], ".3f"), _f(n["max_pitch_rate_deg_s"], ".2f"), f"{n['solve_s']:.2f}"]
         if collocation:
             c = r.get("collocation", {})
             best, guess = r.get("best_collocation_kg"), r.get("best_collocation_guess")
-            line += f" {_f(best, '.1f')}{f' ({guess})' if guess else ''} |"
-            for g in GUESSES:
-                cg = c.get(g, {})
-                line += f" {cg.get('status', 'n/a')}, {_f(cg.get('wall_time_s'), '.1f')} |"
-            line += f" {_f(r.get('network_over_collocation_pct'), '.1f')} |"
-        line += f" {n['reason'].replace('|', '/')} |"
+            line.append(f"{_f(best, '.1f')}{f' ({guess})' if guess else ''}")
+            line += [f"{c.get(g, {}).get('status', 'n/a')}, {_f(c.get(g, {}).get('wall_time_s'), '.1f')}" for g in GUESSES]
+        line.append(n["reason"].replace("|", "/"))
         out.append(line)
-    return "\n".join(out)
+    return md_table(head, out)
+
+
+def note(repeats: int, collocation: bool, mesh, reused_from: str | None = None, rerun: list | None = None) -> str:
+    return (f"Network: the documented default grid, median of {repeats} solve(s), re-simulation on. "
+            + (f"Collocation: {'quick mesh %d/%d' % tuple(mesh) if mesh else 'default mesh'}, one call per guess "
+               "(wall time includes building the NLP)"
+               + (f"; its rows reused from an earlier run of this bench (`{reused_from}`; re-run for: "
+                  f"{', '.join(rerun or []) or 'none'}). " if reused_from else ". ")
+               if collocation else "Collocation not run. ")
+            + "Margin: stage-2 propellant left (kg); n/a for a collocation run that failed or missed the tolerances.")
+
+
+def section(data: dict) -> tuple[str, str, str]:
+    """(name, title, markdown) of this bench's section of docs/BENCHMARKS.md, from its results JSON."""
+    collocation = bool(data.get("collocation", True))
+    mesh = data.get("collocation_mesh")
+    text = note(data.get("repeats", "?"), collocation, mesh if isinstance(mesh, list) else None,
+                data.get("collocation_reused_from"), data.get("collocation_rerun"))
+    return ("family", "The problem family against collocation (`python bench/family.py`)",
+            text + "\n\n" + table(data["members"], collocation))
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if any(x == "--random" or x.startswith("--random=") for x in argv):   # random draws: bench/random_family.py
+        import random_family
+        return random_family.main(argv)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--members", default=None, help="comma-separated member names or globs (default: all)")
     ap.add_argument("--quick", action="store_true",
@@ -202,6 +228,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=RESULTS, help="JSON file; the markdown table goes beside it (.md)")
     ap.add_argument("--reuse-collocation", type=Path, default=None, metavar="JSON",
                     help="take the collocation rows from this earlier family.json instead of running them")
+    add_docs_flag(ap)
     a = ap.parse_args(argv)
     reused = reused_collocation(a.reuse_collocation) if a.reuse_collocation else None
     files = members(a.members)
@@ -212,7 +239,7 @@ def main(argv=None) -> int:
     from solver.network.solution import atomic_write, jsonable
     load = os.getloadavg()
     print(f"{len(files)} members; warming up the Numba cache", file=sys.stderr, flush=True)
-    solve(load_problem(files[0]))
+    solve(load_problem(files[0]), certify=False)
     rows = {}
     for i, f in enumerate(files, 1):
         net, (prob, sol) = run_network(f, repeats)
@@ -233,13 +260,7 @@ def main(argv=None) -> int:
                                                      and net["margin_kg"] is not None else None))
         rows[f.stem] = row
     md = table(rows, collocation)
-    note = (f"Network: the documented default grid, median of {repeats} solve(s), re-simulation on. "
-            + (f"Collocation: {'quick mesh %d/%d' % mesh if mesh else 'default mesh'}, one call per guess "
-               "(wall time includes building the NLP)"
-               + (f", reused from `{a.reuse_collocation}` (its run of {reused[1]}; re-run for: "
-                  f"{', '.join(reused[2]) or 'none'}). " if reused else ". ")
-               if collocation else "Collocation not run. ")
-            + "Margin: stage-2 propellant left (kg); n/a for a collocation run that failed or missed the tolerances.")
+    text = note(repeats, collocation, mesh, str(a.reuse_collocation) if reused else None, reused[2] if reused else None)
     print(md)
     if reused:
         extra = dict(collocation_reused_from=str(a.reuse_collocation), collocation_reused_run=reused[1],
@@ -249,8 +270,9 @@ def main(argv=None) -> int:
     write_results(a.out, load, repeats=repeats, quick=a.quick, collocation=collocation, **extra,
                   collocation_mesh=list(mesh) if mesh else "default", network_guess=network_guess_supported(),
                   members=jsonable(rows))
-    atomic_write(a.out.with_suffix(".md"), f"# Problem family (`python bench/family.py`)\n\n{note}\n\n{md}\n")
+    atomic_write(a.out.with_suffix(".md"), f"# Problem family (`python bench/family.py`)\n\n{text}\n\n{md}\n")
     print(f"results: {a.out}, {a.out.with_suffix('.md')}", file=sys.stderr)
+    publish(section, a.out, load, a.no_docs)
     return 0
 
 

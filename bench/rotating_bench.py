@@ -14,7 +14,8 @@ error of the network's trajectory and of its solve_ivp re-flight, the launch azi
 sweep time (solve_time_s), the whole call's wall time (verdict included) and the time the explorer waits for a
 result: the call without its margin polish and re-simulation (solve(..., polish=False), which the explorer
 finishes after showing it). Run with NUMBA_NUM_THREADS=2 to
-match the documented figures. Results: bench/results/rotating_bench.json.
+match the documented figures. Results: bench/results/rotating_bench.json (and .md) and its section of
+docs/BENCHMARKS.md.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
-from results_io import timed, write_results  # noqa: E402
+from results_io import add_docs_flag, fmt, md_table, publish, timed, write_results  # noqa: E402
 
 INCLINATIONS = (35.0, 50.0, 70.0, 90.0, 98.0)
 
@@ -49,7 +50,7 @@ def problem_for(inclination: float, orbit_pass: str, grid: str):
 def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocation: bool) -> dict:
     from solver import solve
     p = problem_for(inclination, orbit_pass, grid)
-    times, sol = timed(lambda: solve(p), repeats)
+    times, sol = timed(lambda: solve(p, certify=False), repeats)
     s, r = sol.summary, sol.resim
     keys = ("stage2_propellant_left_kg", "dV_rel", "dV_m_s", "dgamma_deg", "final_inclination_deg",
             "inclination_error_deg", "launch_azimuth_deg", "inertial_azimuth_deg", "untrimmed_launch_azimuth_deg",
@@ -65,7 +66,7 @@ def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocati
     # What the explorer waits for before it shows a result: the solve without its polish and re-simulation
     # (explorer.app.solve_robust; it polishes and re-simulates once the network's path is on screen).
     first = p.replace(options={"resimulate": False})
-    ftimes, fsol = timed(lambda: solve(first, polish=False), repeats)
+    ftimes, fsol = timed(lambda: solve(first, polish=False, certify=False), repeats)
     row.update(first_result_s=statistics.median(ftimes), first_result_times_s=ftimes,
                first_result_margin_kg=fsol.summary.get("stage2_propellant_left_kg"))
     if collocation:
@@ -81,21 +82,34 @@ def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocati
 
 
 def markdown(rows: list) -> str:
-    """The table docs/MODEL.md section 12 and the README quote."""
-    head = ("| grid | i (deg) | Az (deg) | v_E sin Az_i (m/s) | status | margin (kg) | dV (%) | dγ (deg) | "
-            "inclination error (deg) | sweep (s) | before the polish, median (s) | solve call, median (s) | 3-D collocation (kg) | "
-            "network / collocation (%) |")
-    out = [head, "|" + "---|" * (head.count("|") - 1)]
+    """The table, ratio first: the network's margin as a share of the 3-D collocation optimum's."""
+    out = []
     for r in rows:
         vE = r["liftoff_V_inertial_m_s"] * math.sin(math.radians(r["inertial_azimuth_deg"]))
         c = r.get("collocation") or {}
-        cm = f"{c['margin_kg']:.1f}" if c.get("success") and c.get("margin_kg") is not None else (c.get("status") or "")
-        pct = f"{r['network_over_collocation_pct']:.1f}" if r.get("network_over_collocation_pct") else ""
-        margin = f"{r['stage2_propellant_left_kg']:.1f}" if r["status"] == "optimal" else ""
-        out.append(f"| {r['grid']} | {r['inclination_deg']:g} | {r['launch_azimuth_deg']:.1f} | {vE:.0f} | {r['status']} | "
-                   f"{margin} | {100 * r['dV_rel']:+.3f} | {r['dgamma_deg']:+.3f} | {r['inclination_error_deg']:+.4f} | "
-                   f"{r['solve_time_s']:.2f} | {r['first_result_s']:.2f} | {r['wall_s']:.2f} | {cm} | {pct} |")
-    return "\n".join(out)
+        cm = fmt(c["margin_kg"], ".1f") if c.get("success") and c.get("margin_kg") is not None else (c.get("status") or "")
+        margin = fmt(r["stage2_propellant_left_kg"], ".1f") if r["status"] == "optimal" else ""
+        out.append([r["grid"], f"{r['inclination_deg']:g}", fmt(r.get("network_over_collocation_pct"), ".1f", ""),
+                    margin, cm, fmt(r["first_result_s"], ".2f"), fmt(r["wall_s"], ".2f"), fmt(r["solve_time_s"], ".2f"),
+                    r["status"], fmt(r["launch_azimuth_deg"], ".1f"), f"{vE:.0f}", fmt(100 * r["dV_rel"], "+.3f"),
+                    fmt(r["dgamma_deg"], "+.3f"), fmt(r["inclination_error_deg"], "+.4f")])
+    return md_table(["grid", "i (deg)", "network / collocation (%)", "margin (kg)", "3-D collocation (kg)",
+                     "before the polish, median (s)", "solve call, median (s)", "sweep (s)", "status", "Az (deg)",
+                     "v_E sin Az_i (m/s)", "dV (%)", "dγ (deg)", "inclination error (deg)"], out)
+
+
+def section(data: dict) -> tuple[str, str, str]:
+    """(name, title, markdown) of this bench's section of docs/BENCHMARKS.md, from its results JSON."""
+    note = ("The default vehicle from 35 deg N to a 250 km circular orbit, ascending pass "
+            f"(`assets/vehicles/rotating_example.toml`), Numba threads: {data.get('threads', 'default')}, median of "
+            f"{data.get('repeats', '?')} calls. \"documented\" is that file's `[dynamic]` grid, \"explorer\" the "
+            "explorer's preset (`RotatingModel.interactive`). \"before the polish\" is what the explorer waits for: "
+            "the solve without its margin polish and re-simulation; \"solve call\" is the whole call with the "
+            "verdict, the polish and the re-simulation; \"sweep\" is the network's layer sweep. The 3-D collocation "
+            "starts from the documented grid's answer, once per inclination, and serves both grids. v_E sin Az_i is "
+            "the pad's inertial speed along the inertial launch azimuth.")
+    return ("rotating_bench", "The dynamic network over the rotating Earth (`python bench/rotating_bench.py --collocation`)",
+            markdown(data["rows"]) + "\n\n" + note)
 
 
 def main(argv=None) -> int:
@@ -106,10 +120,11 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="solve calls per case; the median wall time is reported")
     ap.add_argument("--collocation", action="store_true", help="also solve the 3-D collocation from the network's guess")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "rotating_bench.json"))
+    add_docs_flag(ap)
     a = ap.parse_args(argv)
     from solver import solve
     load = os.getloadavg()
-    solve(problem_for(50.0, "ascending", "explorer").replace(dynamic=dict(layers=5)), verdict=False)   # compile
+    solve(problem_for(50.0, "ascending", "explorer").replace(dynamic=dict(layers=5)), verdict=False, certify=False)   # compile
     rows = []
     for grid in a.grids.split(","):
         for inc in (float(x) for x in a.inclinations.split(",")):
@@ -133,11 +148,12 @@ def main(argv=None) -> int:
                 r["network_over_collocation_pct"] = 100 * r["stage2_propellant_left_kg"] / c["margin_kg"]
     write_results(Path(a.out), load, threads=os.environ.get("NUMBA_NUM_THREADS", "default"), repeats=a.repeats,
                   rows=rows)
-    from solver.network.solution import atomic_write
+    from results_io import atomic_write
     md = markdown(rows)
     atomic_write(Path(a.out).with_suffix(".md"), f"# Rotating Earth (`python bench/rotating_bench.py`)\n\n{md}\n")
     print(md)
     print(f"wrote {a.out} and its .md")
+    publish(section, Path(a.out), load, a.no_docs)
     return 0
 
 

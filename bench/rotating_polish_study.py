@@ -2,7 +2,7 @@
 """How the 3-D margin polish searches, measured over grids x inclinations (not a test).
 
     python bench/rotating_polish_study.py                  # every variant below, 6 grids x 5 inclinations
-    python bench/rotating_polish_study.py --variants shipped,release
+    python bench/rotating_polish_study.py --variants default,step-1e-4
 
 Each case is the rotating example (bench/rotating_bench.py's problem: 35 deg N to 250 km at 35 / 50 / 70 / 90 /
 98 deg) on the documented 3-D grid and on five neighbours of it (64+16k gamma bins, 13 controls). The network is
@@ -10,7 +10,8 @@ solved once per case with its polish left pending (solve(..., polish=False)); th
 path (RotatingModel.polish), so the variants differ only in the search. A variant sets the finite-difference step
 (rotating.POLISH_FD_STEP_3D) and how best_commands searches (rotating.POLISH_SEARCH_3D). Reported: the margin as a
 percentage of the 3-D collocation margin of bench/results/rotating_bench.json (the documented grid's run), whether
-the polish kept anything, and its wall time. Results: bench/results/rotating_polish_study.json and .md.
+the polish kept anything, and its wall time. Results: bench/results/rotating_polish_study.json (and .md) and its
+section of docs/BENCHMARKS.md.
 """
 from __future__ import annotations
 
@@ -25,17 +26,49 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
-from results_io import write_results  # noqa: E402
+from results_io import add_docs_flag, fmt, md_table, publish, write_results  # noqa: E402
 from rotating_bench import INCLINATIONS, problem_for  # noqa: E402
 
 GRIDS = ({}, {"gamma_bins": 80}, {"gamma_bins": 112}, {"gamma_bins": 128}, {"gamma_bins": 160}, {"n_controls": 13})
 VARIANTS = {   # name: (finite-difference step on a hat weight, best_commands' search options)
-    "release": (1e-4, dict(scaled=False, restore="trf")),     # the 3-D polish of the previous release (78d67eb)
+    "step-1e-4": (1e-4, dict(scaled=False, restore="trf")),   # the planar polish's search, flown in 3-D
     "step-1e-5": (1e-5, dict(scaled=False, restore="trf")),
     "step-1e-5+dogbox": (1e-5, dict(scaled=False, restore="dogbox")),
-    "shipped": (1e-5, dict(scaled=True, restore="dogbox")),   # step-1e-5+dogbox+scaled
+    "default": (1e-5, dict(scaled=True, restore="dogbox")),   # step-1e-5+dogbox+scaled: POLISH_*_3D's values
     "step-1e-6+scaled+dogbox": (1e-6, dict(scaled=True, restore="dogbox")),
 }
+
+
+def search_text(t: dict) -> str:
+    """A variant's search in words, from its recorded settings."""
+    return (f"step {t['fd_step']:g}, {'scaled' if t['scaled'] else 'unscaled'} weights, "
+            f"{t['restore']} restoration")
+
+
+def table_md(summary: dict, default: dict | None = None) -> str:
+    """One row a search, ratios (shares of the 3-D collocation margin) first; the default search marked."""
+    rows = []
+    for name, t in summary.items():
+        mark = " (default)" if default and all(t.get(k) == v for k, v in default.items()) else ""
+        rows.append([search_text(t) + mark, fmt(t["min_pct"], ".1f"), fmt(t["median_pct"], ".1f"),
+                     fmt(t["mean_pct"], ".1f"), t["under_95"], f"{t['kept']}/{t['cases']}", fmt(t["median_s"], ".2f")])
+    return md_table(["search", "lowest % of collocation", "median %", "mean %", "cases under 95 %", "polish kept a gain",
+                     "polish, median (s)"], rows)
+
+
+def section(data: dict) -> tuple[str, str, str]:
+    """(name, title, markdown) of this bench's section of docs/BENCHMARKS.md, from its results JSON."""
+    default = data.get("default_search")
+    if default is None and "shipped" in data.get("summary", {}):    # a results file without default_search
+        t = data["summary"]["shipped"]
+        default = dict(fd_step=t["fd_step"], scaled=t["scaled"], restore=t["restore"])
+    grids = ", ".join(json.dumps(g) if g else "documented" for g in data.get("grids", []))
+    note = ("The rotating example (35 deg N to 250 km) at 35, 50, 70, 90 and 98 deg on the documented 3-D grid and "
+            f"its neighbours ({grids}); each network path is solved once and every search polishes the same path. "
+            "The margin is a share of the 3-D collocation margin of `bench/results/rotating_bench.json` at that "
+            "inclination. Cases whose network solve is unreachable on its top layer are left out.")
+    return ("rotating_polish_study", "The 3-D margin polish's search (`python bench/rotating_polish_study.py`)",
+            table_md(data["summary"], default) + "\n\n" + note)
 
 
 def references() -> dict:
@@ -49,18 +82,20 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated names: " + ", ".join(VARIANTS))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "rotating_polish_study.json"))
+    add_docs_flag(ap)
     a = ap.parse_args(argv)
     from solver import solve
     from solver.network.modes import rotating
     from solver.network.solve import make_model
     ref = references()
+    default = dict(fd_step=rotating.POLISH_FD_STEP_3D, **rotating.POLISH_SEARCH_3D)
     load = os.getloadavg()
     cases = []
     for over in GRIDS:
         for inc in INCLINATIONS:
             p = problem_for(inc, "ascending", "documented")
             p = p.replace(dynamic=dict(p.dynamic.__dict__, **over))
-            sol = solve(p, polish=False, verdict=False)
+            sol = solve(p, polish=False, verdict=False, certify=False)
             cases.append(dict(grid=over, inclination_deg=inc, problem=p, status=sol.status,
                               unpolished_kg=sol.summary.get("stage2_propellant_left_kg"),
                               pending=sol.pending_polish))
@@ -90,17 +125,14 @@ def main(argv=None) -> int:
                            median_s=statistics.median(times), max_s=max(times), fd_step=step, **search)
         print(f"{name:28s} kept {kept}/{len(pct)}  min {min(pct):.2f} %  median {statistics.median(pct):.2f} %  "
               f"under 95 %: {table[name]['under_95']}  polish median {statistics.median(times):.2f} s", flush=True)
-    head = "| variant | FD step | scaled | restoration | kept | lowest % | median % | mean % | under 95 % | polish, median (s) |"
-    md = [head, "|" + "---|" * (head.count("|") - 1)]
-    for name, t in table.items():
-        md.append(f"| {name} | {t['fd_step']:g} | {t['scaled']} | {t['restore']} | {t['kept']}/{t['cases']} | "
-                  f"{t['min_pct']:.1f} | {t['median_pct']:.1f} | {t['mean_pct']:.1f} | {t['under_95']} | {t['median_s']:.2f} |")
     write_results(Path(a.out), load, threads=os.environ.get("NUMBA_NUM_THREADS", "default"), references_kg=ref,
-                  grids=list(GRIDS), summary=table, rows=rows)
-    from solver.network.solution import atomic_write
+                  grids=list(GRIDS), default_search=default, summary=table, rows=rows)
+    from results_io import atomic_write
+    md = table_md(table, default)
     atomic_write(Path(a.out).with_suffix(".md"),
-                 "# The 3-D margin polish's search (`python bench/rotating_polish_study.py`)\n\n" + "\n".join(md) + "\n")
-    print("\n".join(md))
+                 "# The 3-D margin polish's search (`python bench/rotating_polish_study.py`)\n\n" + md + "\n")
+    print(md)
+    publish(section, Path(a.out), load, a.no_docs)
     return 0
 
 

@@ -15,8 +15,8 @@ timed ones. Re-simulation is off: this measures the network solve.
 
 Compile time is measured apart, on a tiny grid per mode, in fresh subprocesses: first call with NUMBA_CACHE_DIR
 pointed at an empty temp dir (compiles every kernel), first call with the project's cache (loads it), and a warm
-call. Results: a table on stdout and bench/results/solve_bench.json. The machine load (os.getloadavg) is recorded:
-other processes on a 2-core machine slow down the 2-thread prange layers.
+call. Results: a table on stdout, bench/results/solve_bench.json and its section of docs/BENCHMARKS.md. The machine
+load (os.getloadavg) is recorded: other processes on a 2-core machine slow down the 2-thread prange layers.
 """
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from results_io import timed, write_results  # noqa: E402
+from results_io import add_docs_flag, fmt, md_table, publish, timed, write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results" / "solve_bench.json"
@@ -71,12 +71,12 @@ def child_case(name: str, repeats: int) -> dict:
     rss_import = _maxrss_mb()
     prob = _problem(spec["mode"], spec["grid"])
     t = time.perf_counter()
-    first = solve(prob)
+    first = solve(prob, certify=False)
     t_first = time.perf_counter() - t
     sweeps = []
 
     def one():
-        out = solve(prob)
+        out = solve(prob, certify=False)
         sweeps.append(out.summary["solve_time_s"])
         return out
     walls, sol = timed(one, repeats)
@@ -173,6 +173,30 @@ def fmt_table(cases: list[dict], comp: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def section(data: dict) -> tuple[str, str, str]:
+    """(name, title, markdown) of this bench's section of docs/BENCHMARKS.md, from its results JSON."""
+    rows = []
+    for c in data.get("cases", []):
+        if "error" in c:
+            rows.append([c.get("case", "?"), "error: " + c["error"]] + [""] * 8)
+            continue
+        rows.append([c["case"], c["size"], c["numba_threads"], fmt(c["solve_median_s"], ".3f"), fmt(c["first_call_s"], ".2f"),
+                     f"{c['arcs_evaluated']:,}", fmt(c["arcs_per_s"] / 1e6, ".1f") + " M", fmt(c["maxrss_mb"], ".0f"),
+                     fmt(c["tracemalloc_peak_mb"], ".1f"), c["status"]])
+    body = [md_table(["case", "network", "Numba threads", "solve, median (s)", "first call (s)", "arcs", "arcs/s",
+                      "peak RSS (MB)", "traced peak (MB)", "status"], rows)]
+    comp = [c for c in data.get("compile", []) if "error" not in c]
+    if comp:
+        body.append(md_table(["Numba, tiny grid", "import (s)", "compile (s)", "cache load (s)", "warm call (s)"],
+                             [[c["mode"], fmt(c["import_s"], ".2f"), fmt(c["compile_s"], ".1f"),
+                               fmt(c["cache_load_s"], ".2f"), fmt(c["warm_call_s"], ".4f")] for c in comp]))
+    body.append(f"Median of {data.get('repeats', '?')} warm solves per case, each case in a fresh process, re-simulation "
+                "off: the solve time is the sweep (`summary['solve_time_s']`)."
+                + (" Compile: the first call with an empty Numba cache minus a warm call; cache load: the first call "
+                   "with the cache filled minus a warm call." if comp else ""))
+    return "solve_bench", "Solver core (`python bench/solve_bench.py`)", "\n\n".join(body)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cases", default=None, help="comma-separated subset of " + ", ".join(CASES))
@@ -180,6 +204,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="warm solves per case (median reported)")
     ap.add_argument("--no-compile", action="store_true", help="skip the compile-time measurement")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    add_docs_flag(ap)
     ap.add_argument("--child-case", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--child-compile", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -209,6 +234,7 @@ def main(argv=None) -> int:
     write_results(args.out, load0, repeats=args.repeats, cases=cases, compile=comp,
                   note="re-simulation off; solve_s = summary['solve_time_s'] (the sweep)")
     print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
+    publish(section, args.out, load0, args.no_docs)
     return 0
 
 

@@ -10,7 +10,8 @@ submitted to last result); the end-to-end wall time, which adds the cluster's st
 warm-up, is recorded too, and so are the CPU seconds a sample took and the cores the workers kept busy
 (CPU seconds / solving time): on a machine shared with other work, fewer than the workers. The tables of
 every run are checked to be identical (solver.study.deterministic).
-Results: bench/results/study_bench.json. The issue's target is a 2-worker throughput >= 1.7x the 1-worker one.
+Results: bench/results/study_bench.json and its section of docs/BENCHMARKS.md. The target is a 2-worker
+throughput >= 1.7x the 1-worker one.
 """
 from __future__ import annotations
 
@@ -25,11 +26,29 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
-from results_io import write_results  # noqa: E402
+from results_io import add_docs_flag, fmt, md_table, publish, write_results  # noqa: E402
 
 SPEC = ROOT / "assets" / "studies" / "dispersion_default.toml"
 RESULTS = ROOT / "bench" / "results" / "study_bench.json"
 TARGET = 1.7
+
+
+def section(data: dict) -> tuple[str, str, str]:
+    """(name, title, markdown) of this bench's section of docs/BENCHMARKS.md, from its results JSON: the throughput
+    ratios to one worker first, then the times."""
+    rows = [[r["workers"], fmt(r.get("speedup"), ".2f"), fmt(r.get("speedup_end_to_end"), ".2f"),
+             fmt(r["samples_per_s"], ".3f"), fmt(r["solve_s"], ".1f"), fmt(r["startup_s"], ".1f"), fmt(r["wall_s"], ".1f"),
+             fmt(r["cpu_s_per_sample"], ".2f"), fmt(r["cores_used"], ".2f"),
+             ", ".join(f"{k} {v}" for k, v in sorted(r.get("statuses", {}).items()))] for r in data.get("runs", [])]
+    note = (f"{data.get('samples', '?')} samples of `{data.get('spec', '?')}`, each worker count from a fresh "
+            "LocalCluster (one thread a worker, one Numba thread a solve). Throughput: samples per second of the "
+            "solving phase; end to end adds the cluster's start and the workers' warm-up. \"cores busy\" is CPU "
+            "seconds over the solving time. Tables identical across worker counts: "
+            f"{str(data.get('tables_identical')).lower()}. Target: 2 workers >= {data.get('target_speedup', 1.7)}x "
+            "the 1-worker throughput.")
+    return ("study_bench", "Study throughput on local Dask workers (`python bench/study_bench.py`)",
+            md_table(["workers", "throughput x 1 worker", "end to end x 1 worker", "samples/s", "solving s",
+                      "start + warm-up s", "wall s", "CPU s a sample", "cores busy", "statuses"], rows) + "\n\n" + note)
 
 
 def main(argv=None) -> int:
@@ -38,6 +57,7 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=40, help="Monte Carlo samples (replaces the spec's)")
     ap.add_argument("--workers", default="1,2", help="comma-separated worker counts (default 1,2)")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    add_docs_flag(ap)
     a = ap.parse_args(argv)
     from solver.study import deterministic, parse_spec, run_study
     doc = tomllib.loads(a.spec.read_text())
@@ -78,6 +98,7 @@ def main(argv=None) -> int:
                   samples=a.samples, runs=runs, tables_identical=same, target_speedup=TARGET,
                   speedup_2_workers=two["speedup"] if two else None)
     print(f"wrote {a.out}")
+    publish(section, a.out, load, a.no_docs)
     return 0
 
 

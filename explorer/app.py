@@ -5,7 +5,9 @@
 from __future__ import annotations
 
 import dataclasses
+import ipaddress
 import json
+import logging
 import math
 import os
 import signal
@@ -13,26 +15,31 @@ import socket
 import sys
 import threading
 import time
-import traceback
 from datetime import datetime
 from pathlib import Path
 
 import numba
 import viser
+from viser import _messages as viser_messages
 
-from solver import Problem, ProblemError, flat_values, mode_of, polish_solution, resimulate_solution, solve
+from solver import (Budget, Problem, ProblemError, certify_solution, estimate, flat_values, mode_of, polish_solution,
+                    resimulate_solution, solve)
+from solver.certify import certifiable
 from solver.model import schema
 from solver.model.program import fly_program
 from solver.network.layout import S_BETA, S_R, S_T, S_XTRACK
 from solver.network.modes import variant
 
 from .controls import Controls
+from .problem_args import budget_from_args, refusal, sci
 from .panels import Panels
 from .scene import DEFAULT_EXAGGERATION, LabelField, SceneView
 
+log = logging.getLogger(__name__)
+
 LARGE_GRID_ARCS = 50e6          # warn before solving a grid with more arcs than this
 PUSH_INTERVAL_S = 0.1           # s, at most ~10 scene pushes a second while labels stream in
-GOOD = ("optimal", "unreachable", "tolerance_not_met")   # results with a trajectory worth drawing
+GOOD = ("optimal", "unreachable", "undecided", "tolerance_not_met")   # results with a trajectory worth drawing
 PROGRAM_DEBOUNCE_S = 0.05       # s, the eq 9 program flight takes ~15 ms: a drag may re-fly it often
 CAMERA_NEAR_M, CAMERA_FAR_M = 1e4, 1e8   # m; a 10 km near plane keeps depth precision at Earth scale
 # Numba threads for the explorer's solves: leave one core to the server and the browser. With every core
@@ -53,9 +60,14 @@ def solve_robust(problem: Problem, on_layer=None, cancel=None):
     adds them once the network's trajectory is on screen, so a slider change shows the new ascent sooner."""
     numba.set_num_threads(SOLVER_THREADS)   # per calling thread: this is the worker's
     if not problem.options.resimulate:
-        return solve(problem, on_layer=on_layer, cancel=cancel, polish=False)
-    sol = solve(problem.replace(options={"resimulate": False}), on_layer=on_layer, cancel=cancel, polish=False)
-    return dataclasses.replace(sol, problem=problem, resim={"status": RESIM_PENDING})
+        sol = solve(problem, on_layer=on_layer, cancel=cancel, polish=False, certify=False)
+    else:
+        sol = solve(problem.replace(options={"resimulate": False}), on_layer=on_layer, cancel=cancel, polish=False,
+                    certify=False)
+        sol = dataclasses.replace(sol, problem=problem, resim={"status": RESIM_PENDING})
+    if certifiable(problem) is None and sol.status != "cancelled":   # certify_shown follows
+        sol = dataclasses.replace(sol, summary=dict(sol.summary, certificate={"status": "pending"}))
+    return sol
 
 
 def finish_solution(sol, superseded=None):
@@ -66,7 +78,7 @@ def finish_solution(sol, superseded=None):
     try:
         sol = polish_solution(sol, stop=superseded)
     except Exception as e:   # noqa: BLE001 -- a failed polish must not hide the trajectory
-        print(f"explorer: the margin polish raised {type(e).__name__}: {e}", file=sys.stderr)
+        log.warning("the margin polish raised %s: %s", type(e).__name__, e)
         sol = dataclasses.replace(sol, pending_polish=None,
                                   summary=dict(sol.summary, polish={"status": f"failed ({type(e).__name__}: {e})"}))
     if sol.resim.get("status") != RESIM_PENDING or (superseded is not None and superseded()):
@@ -74,8 +86,22 @@ def finish_solution(sol, superseded=None):
     try:
         return resimulate_solution(sol)
     except Exception as e:   # noqa: BLE001 -- a failed check must not hide the trajectory
-        print(f"explorer: re-simulation raised {type(e).__name__}: {e}", file=sys.stderr)
+        log.warning("re-simulation raised %s: %s", type(e).__name__, e)
         return dataclasses.replace(sol, resim={"status": f"re-simulation failed ({type(e).__name__}: {e})"})
+
+
+def certify_shown(sol, superseded=None):
+    """The certification (solver.certify) of a solution on screen, polished and re-simulated: the collocation
+    seeded by its path, in the background. superseded() True skips it (and stops it between its runs); a
+    failure is reported in the certificate, never raised."""
+    if superseded is not None and superseded():
+        return sol
+    try:
+        return certify_solution(sol, stop=superseded)
+    except Exception as e:   # noqa: BLE001 -- a failed certification must not hide the result
+        log.warning("the certification raised %s: %s", type(e).__name__, e)
+        return dataclasses.replace(sol, summary=dict(sol.summary, certificate={
+            "status": "not run", "reason": f"failed ({type(e).__name__}: {e})"}))
 
 
 def program_inputs(problem: Problem) -> str:
@@ -107,9 +133,16 @@ def port_is_free(host: str, port: int) -> bool:
 class ExplorerApp:
     """One viser server (shared by every tab), one worker, one scene."""
 
-    def __init__(self, problem: Problem, host: str = "127.0.0.1", port: int = 8080, out: str | Path = "out"):
+    def __init__(self, problem: Problem, host: str = "127.0.0.1", port: int = 8080, out: str | Path = "out",
+                 budget: Budget | None = None, data_dirs=()):
         self.start_problem = problem
         self.host, self.port, self.out = host, port, Path(out)
+        self.budget = budget if budget is not None else Budget()   #: the most one request may cost
+        self.data_dirs = tuple(Path(d) for d in data_dirs)        #: --data-dir: folders the data dropdowns list
+        self.refused: str | None = None              #: why the last request was refused (over the budget)
+        #: the last answer to a request: ("solving", request id), ("invalid", error) or ("refused", why); the status
+        #: line says the same until the worker's progress replaces it
+        self.answer: tuple[str, object] | None = None
         self.server: viser.ViserServer | None = None
         self.last_requested: Problem | None = None   #: the newest problem handed to the worker
         self.last_request_id = 0
@@ -135,12 +168,13 @@ class ExplorerApp:
             server.stop()
             raise PortInUse(f"port {self.port} on {self.host} is already in use; pass --port N")
         self.server = server
+        refuse_share_requests(server)
         gui = server.gui
         gui.configure_theme(dark_mode=True, control_width="large", show_share_button=False)
         gui.set_panel_label("Ascent network explorer")
         self.scene = SceneView(server, self.start_problem)
         self.panels = Panels(gui)
-        self.controls = c = Controls(gui, self.start_problem)
+        self.controls = c = Controls(gui, self.start_problem, self.data_dirs)
         with gui.add_folder("Solve"):
             self.panels.build_status()
             c.build_solve()
@@ -157,7 +191,7 @@ class ExplorerApp:
         self._camera_defaults()
         from .worker import SolveWorker
         self.worker = SolveWorker(solve_robust, on_start=self._on_start, on_layer=self._on_layer,
-                                  on_done=self._on_done, finish_fn=finish_solution)
+                                  on_done=self._on_done, finish_fn=(finish_solution, certify_shown))
         self.worker.start()
         # The eq 9 program flies on its own thread: with auto re-solve off an alpha-program slider still
         # shows its flight, and it never delays a solve (it is asked for after a result is on screen).
@@ -190,17 +224,30 @@ class ExplorerApp:
 
     # ------------------------------------------------------------------ requests
     def request_solve(self, problem: Problem | None = None, *, debounce: bool = False, client=None):
-        """Queue a solve of `problem` (default: the GUI's values). Returns the request, or None if invalid."""
+        """Queue a solve of `problem` (default: the GUI's values). Returns the request, or None if invalid or over
+        the budget (then nothing starts and the last result stays on screen)."""
         if problem is None:
             try:
                 problem = self.controls.problem()
             except ProblemError as e:
                 self._invalid(e, client)
                 return None
+        try:
+            why = refusal(estimate(problem), self.budget)
+        except ProblemError as e:   # the estimate asks the mode registry first: an unknown options.mode
+            self._invalid(e, client)
+            return None
+        self.refused = why
+        if why is not None:
+            self.answer = ("refused", why)
+            self.panels.set_status(f"**refused**: {why}. Nothing was solved; the last result stays.")
+            self.notify("Request refused", why, client=client, color="red")
+            return None
         with self._lock:
             self.last_requested = problem
             req = self.worker.submit(problem, debounce=debounce)
             self.last_request_id = req.id
+            self.answer = ("solving", req.id)
         return req
 
     def request_program(self, problem: Problem, *, debounce: bool = False):
@@ -214,6 +261,7 @@ class ExplorerApp:
             return self.program_worker.submit(problem, debounce=debounce)
 
     def _invalid(self, err: ProblemError, client=None) -> None:
+        self.answer = ("invalid", str(err))
         self.panels.set_status(f"**invalid input**: {err}")
         self.notify("Invalid value", str(err), client=client, color="red")
 
@@ -274,10 +322,10 @@ class ExplorerApp:
     def _on_vehicle(self, event) -> None:
         try:
             base = self.controls.base_problem()
+            self.controls.load_vehicle_values(base)   # a data file it names must be one the dropdowns offer
         except ProblemError as e:
-            self.notify("Vehicle file rejected", str(e), client=event.client, color="red")
+            self._invalid(e, event.client)
             return
-        self.controls.load_vehicle_values(base)
         self._on_input(event)
 
     def _guarded(self, fn):
@@ -286,7 +334,7 @@ class ExplorerApp:
             try:
                 fn(event)
             except Exception as e:   # noqa: BLE001 -- no input may take the GUI down
-                traceback.print_exception(e)
+                log.error("%s: %s", type(e).__name__, e, exc_info=e)
                 self.panels.set_status(f"**error** (nothing was solved): {type(e).__name__}: {e}")
         return call
 
@@ -383,7 +431,7 @@ class ExplorerApp:
         try:
             self.panels.set_verdict(sol, req.id)
         except Exception as e:   # noqa: BLE001 -- an odd verdict must not hide the result
-            traceback.print_exception(e)
+            log.error("%s: %s", type(e).__name__, e, exc_info=e)
             self.panels.set_status(self.panels.status.content + f"  \nverdict not shown: {type(e).__name__}: {e}")
         self._program_after(sol.problem)
 
@@ -393,14 +441,14 @@ class ExplorerApp:
         try:
             self.request_program(problem)
         except Exception as e:   # noqa: BLE001 -- the program line is an extra; the solve result stands
-            traceback.print_exception(e)
+            log.error("%s: %s", type(e).__name__, e, exc_info=e)
 
     def _on_program(self, req, result, err) -> None:
         """The program worker's result: the 3D line and the summary rows (program worker thread)."""
         try:
             if err is not None:
                 if not isinstance(err, (ProblemError, ValueError, ArithmeticError)):
-                    traceback.print_exception(err)
+                    log.error("%s: %s", type(err).__name__, err, exc_info=err)
                 result = {"error": f"{type(err).__name__}: {err}"}
                 self.scene.show_program(None)
             else:
@@ -410,7 +458,7 @@ class ExplorerApp:
             self.panels.set_program(result)
             self.program_at = time.perf_counter()
         except Exception as e:   # noqa: BLE001 -- a display failure must not stop later flights
-            traceback.print_exception(e)
+            log.error("%s: %s", type(e).__name__, e, exc_info=e)
             self.panels.set_status(f"**eq 9 program not shown**: {type(e).__name__}: {e}")
 
     def _show_error(self, req, err) -> None:
@@ -421,7 +469,7 @@ class ExplorerApp:
             title, text = "Invalid value", str(err)
         else:
             title, text = "Solve failed", f"{type(err).__name__}: {err}"
-            traceback.print_exception(err)
+            log.error("%s: %s", type(err).__name__, err, exc_info=err)
         self.scene.set_stale(True)
         self.panels.set_progress(0.0, running=False)
         self.panels.set_status(f"**error** (solve #{req.id}): {text}. The grey trajectory is the last good one.")
@@ -503,18 +551,55 @@ def start_problem(args) -> Problem:
     return problem_from_args(args, defaults=True)
 
 
+def refuse_share_requests(server: viser.ViserServer) -> None:
+    """Drop viser's handler of a client's share-URL request: it opens a public tunnel (share.viser.studio) to
+    this server whatever the hidden share button says, and any page a user's browser opens can send it (the
+    websocket checks no origin). viser 1.1 (pinned below 1.2) has no public switch for it."""
+    server._websock_server.unregister_handler(viser_messages.ShareUrlRequest)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether an address reaches this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:     # a host name: it may resolve to any interface
+        return False
+
+
+def exposure_warning(host: str, port: int, budget: Budget) -> str | None:
+    """What binding beyond loopback means, or None on a loopback address."""
+    if is_loopback(host):
+        return None
+    return (f"bound to {host}: anyone who can reach port {port} can drive the solver (each request within "
+            f"--max-arcs {sci(budget.max_arcs)} and --max-memory {budget.max_memory_gb:g} GB; the GUI reads no file "
+            f"but the packaged tables and the --data-dir folders). viser has no login: bind 127.0.0.1 behind an "
+            f"authenticating reverse proxy instead (README, 'Exposing the explorer')")
+
+
+def data_dirs(args) -> tuple[Path, ...]:
+    """--data-dir folders, each an existing folder (a ProblemError names one that is not)."""
+    for d in args.data_dir:
+        if not Path(d).is_dir():
+            raise ProblemError("--data-dir", "an existing folder", str(d))
+    return tuple(Path(d).resolve() for d in args.data_dir)
+
+
 def run(args) -> int:
     """Serve the explorer until Ctrl+C. Returns the exit code."""
     problem = start_problem(args)
-    app = ExplorerApp(problem, host=args.host, port=args.port, out=args.out)
+    app = ExplorerApp(problem, host=args.host, port=args.port, out=args.out, budget=budget_from_args(args),
+                      data_dirs=data_dirs(args))
     try:
         app.start()
     except PortInUse as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     print(f"explorer: {app.url}  ({mode_of(problem).describe(problem)}; results go to {app.out}/; Ctrl+C to stop)", flush=True)
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(f"note: bound to {args.host}, so other machines can reach it", flush=True)
+    warning = exposure_warning(args.host, app.server.get_port(), app.budget)
+    if warning is not None:
+        log.warning("%s", warning)
     stop = threading.Event()
     if threading.current_thread() is threading.main_thread():   # a service manager's TERM stops it cleanly
         signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -10,9 +10,10 @@ import logging
 import sys
 from pathlib import Path
 
-from solver import ProblemError, __version__, mode_of, solve, summary_rows
+from solver import ProblemError, __version__, certify_solution, mode_of, solve, summary_rows
+from solver.certify import certifiable
 
-from .problem_args import add_problem_args, problem_from_args
+from .problem_args import add_budget_args, add_problem_args, budget_from_args, cost_text, problem_from_args, refusal
 
 
 EXIT_OK = 0
@@ -38,9 +39,25 @@ def print_summary(sol, file=sys.stdout) -> None:
     print("-" * (w + 40), file=file)
 
 
+def check_budget(prob, args) -> int | None:
+    """Print the request's estimate (stderr) and go on; over the budget without --yes, a one-line refusal
+    (no standard input to ask on: a script or CI gets the exit code)."""
+    from solver import estimate
+    cost = estimate(prob)
+    if not args.quiet:
+        print(f"estimate: {cost_text(cost)}", file=sys.stderr)
+    why = refusal(cost, budget_from_args(args))
+    if why is not None and not args.yes:
+        print(f"error: over the budget: {why}, or pass --yes", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return None
+
+
 def cmd_solve(args) -> int:
     from tqdm import tqdm
     prob = problem_from_args(args)
+    if (code := check_budget(prob, args)) is not None:
+        return code
     n = mode_of(prob).layers(prob)
     bar = tqdm(total=n - 1, desc=f"{prob.options.mode} sweep", unit="layer", disable=args.quiet,
                file=sys.stderr)
@@ -55,8 +72,14 @@ def cmd_solve(args) -> int:
             bar.set_postfix(reached=int(reached.sum()), refresh=False)
         if recorder is not None:
             recorder.on_layer(j, p, reached, state)
-    sol = solve(prob, on_layer=on_layer)
+    sol = solve(prob, on_layer=on_layer, certify=False)
     bar.close()
+    if not args.no_certify:
+        why = certifiable(prob)
+        if why is None and not args.quiet:
+            print("certifying: direct collocation (CasADi + IPOPT) seeded by the network's path ...", file=sys.stderr,
+                  flush=True)
+        sol = certify_solution(sol)
     print_summary(sol)
     if args.out is not None:
         paths = sol.save(args.out)
@@ -177,6 +200,8 @@ def cmd_explore(args) -> int:
 
 def cmd_compare(args) -> int:
     from .report import run_compare
+    if (code := check_budget(problem_from_args(args), args)) is not None:   # the network solve's
+        return code
     return run_compare(args)
 
 
@@ -269,7 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1; 0.0.0.0 exposes it)")
     ex.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 picks a free one)")
     ex.add_argument("--out", type=Path, default=Path("out"), help="folder for saved results and recordings")
+    ex.add_argument("--data-dir", type=Path, action="append", default=[], metavar="DIR",
+                    help="offer the CSV files in DIR in the GUI's data-file dropdowns (repeatable); the GUI reads no "
+                         "other data file but the packaged tables and those in the folders of the files the start-up "
+                         "vehicle file and flags name")
     add_problem_args(ex)
+    add_budget_args(ex, confirm=False)
     ex.set_defaults(func=cmd_explore)
     so = sub.add_parser("solve", help="solve headless and print the summary", parents=[common])
     add_problem_args(so)
@@ -280,11 +310,15 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--rrd-max-points", type=int, default=4000, metavar="N",
                     help="recording: at most N labels and grid nodes per layer, evenly decimated (0: all; default 4000)")
     so.add_argument("--json", action="store_true", help="also print the summary as JSON")
+    so.add_argument("--no-certify", action="store_true",
+                    help="the network's answer only: skip its check by collocation seeded with the network's path "
+                         "(which may improve it, or find a flight where the network found none)")
     so.add_argument("--polish", action="store_true",
                     help="then run direct collocation (CasADi + IPOPT) from the network solution and print its "
                          "local optimum next to the network's; writes polished.json/.csv into --out")
     so.add_argument("--polish-mesh", type=_mesh, default=None, metavar="N1,N2",
                     help="collocation intervals of stage 1 and stage 2 for --polish (default 120,180)")
+    add_budget_args(so, confirm=True)
     so.set_defaults(func=cmd_solve)
     co = sub.add_parser("compare", help="network vs GA vs collocation report", parents=[common])
     add_problem_args(co)
@@ -292,6 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--ga-generations", type=int, default=100)
     co.add_argument("--ga-population", type=int, default=50)
     co.add_argument("--seed", type=int, default=1)
+    add_budget_args(co, confirm=True)
     co.set_defaults(func=cmd_compare)
     st = sub.add_parser("study", help="a trade study and/or Monte Carlo dispersion on Dask (docs/STUDIES.md)",
                         parents=[common])

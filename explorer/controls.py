@@ -9,9 +9,10 @@ import contextlib
 import math
 from pathlib import Path
 
-from solver import MODES, Problem, Weights, build_problem, flat_values, load_problem, mode_of
+from solver import MODES, Problem, ProblemError, Weights, build_problem, flat_values, load_problem, mode_of
 from solver.model import rotating, schema
-from solver.model.resources import DEFAULT_VEHICLE, VEHICLES_DIR
+from solver.model.problem import data_folders_text
+from solver.model.resources import DATA_FOLDERS, DEFAULT_VEHICLE, VEHICLES_DIR
 from solver.model.schema import STAGE, Spec
 from solver.network.modes import choices
 
@@ -40,6 +41,59 @@ def vehicle_choices(extra: Path | None = None) -> dict[str, Path]:
     return out
 
 
+PACKAGED_TABLE = "packaged table"   # the data dropdowns' entry for "" (the packaged file of each field)
+
+
+class DataChoices:
+    """The data files the GUI offers, by dropdown label: the packaged table, the CSV files of the --data-dir
+    folders, and those of the folders of the files the start-up problem names (the owner chose them). The map
+    from label to path stays on the server: a client sends a label, never a path."""
+
+    def __init__(self, data_dirs=(), named=()):
+        packaged = {d.resolve() for d in DATA_FOLDERS}
+        named = [Path(p).resolve() for p in named if p]    # "" is the packaged table
+        dirs = [Path(d).resolve() for d in data_dirs]
+        for p in named:   # a start-up file's folder, unless it is packaged or listed already
+            if p.parent not in packaged and p.parent not in dirs:
+                dirs.append(p.parent)
+        self.dirs = tuple(dirs)      #: the folders a data path may be in, besides the packaged ones
+        self.paths: dict[str, str] = {PACKAGED_TABLE: ""}
+        for p in named:   # a packaged table named by its path: its own entry
+            if p.parent in packaged:
+                self.paths.setdefault(f"packaged: {p.name}", str(p))
+        for d in self.dirs:
+            for f in sorted(d.glob("*.csv")):
+                label, n = f"{d.name}/{f.name}", 2
+                while label in self.paths:   # two folders of one name
+                    label, n = f"{d.name} ({n})/{f.name}", n + 1
+                self.paths[label] = str(f.resolve())
+        for p in named:   # a named file the listing left out (not *.csv)
+            if str(p) not in self.paths.values():
+                self.paths[f"{p.parent.name}/{p.name}"] = str(p)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(self.paths)
+
+    def allowed(self) -> str:
+        return f"a packaged table or a CSV in --data-dir folders ({data_folders_text(self.dirs)})"
+
+    def path(self, key: str, label) -> str:
+        """The path of a dropdown label; any other value (a client that sent one) is a ProblemError."""
+        try:
+            return self.paths[label]
+        except (KeyError, TypeError):
+            raise ProblemError(key, self.allowed(), label) from None
+
+    def label(self, key: str, path: str) -> str:
+        """The label of a path (a vehicle file's data path), a ProblemError for a file the GUI does not offer."""
+        want = str(Path(path).resolve()) if path else ""
+        for label, p in self.paths.items():
+            if p == want:
+                return label
+        raise ProblemError(key, self.allowed(), path)
+
+
 def on_step(v: float, spec: Spec) -> float:
     """v rounded to the field's GUI step (a slider shows no value between its steps)."""
     return round(v / spec.step) * spec.step if spec.step else v
@@ -48,9 +102,11 @@ def on_step(v: float, spec: Spec) -> float:
 class Controls:
     """Owns every input handle. Build it inside the GUI context it should appear in."""
 
-    def __init__(self, gui, problem: Problem):
+    def __init__(self, gui, problem: Problem, data_dirs=()):
         self.gui = gui
         self.start_problem = problem
+        d = problem.data
+        self.data = DataChoices(data_dirs, (d.aero_axial, d.aero_normal_slope, d.atmosphere))
         self._suspended = 0
         self._change_cbs: list = []
         self._vehicle_cache: dict[Path, Problem] = {}
@@ -132,7 +188,7 @@ class Controls:
         # An auto inclination is the launch latitude (due east): the slider starts there.
         none_value = on_step(abs(math.degrees(p.mission.latitude)), s) if s.key == "final.inclination" else None
         self.fields[s.key] = FieldInput(self.gui, s, values[s.key], choices(s), self._changed, slider=slider,
-                                        none_value=none_value)
+                                        none_value=none_value, data=self.data)
         self.inputs.extend(self.fields[s.key].handles)
 
     def note_orbit(self, prob: Problem | None, err: Exception | None = None) -> None:
@@ -219,21 +275,30 @@ class Controls:
             f"target h_f = {mi.h_f / 1e3:.0f} km, V_f = {mi.v_f:,.1f} m/s")
 
     # ------------------------------------------------------------------ values <-> Problem
+    def vehicle_path(self) -> Path:
+        """The selected vehicle file; a name the dropdown does not list (a client that sent one) is a ProblemError."""
+        try:
+            return self.vehicles[self.vehicle.value]
+        except (KeyError, TypeError):
+            raise ProblemError("vehicle file", "one of " + ", ".join(map(repr, self.vehicles)), self.vehicle.value) \
+                from None
+
     def base_problem(self) -> Problem:
         """The selected vehicle file's problem (cached)."""
-        path = self.vehicles[self.vehicle.value]
+        path = self.vehicle_path()
         if path not in self._vehicle_cache:
             self._vehicle_cache[path] = load_problem(path)
         return self._vehicle_cache[path]
 
     def file_problem(self) -> Problem:
         """The selected vehicle file's problem as the file gives it (base_problem may carry command-line flags)."""
-        return load_problem(self.vehicles[self.vehicle.value])
+        return load_problem(self.vehicle_path())
 
     def problem(self) -> Problem:
-        """A validated Problem from the current values; raises solver.ProblemError."""
+        """A validated Problem from the current values; raises solver.ProblemError. A data path must be one the
+        dropdowns offer (build_problem checks it against the allowed folders too)."""
         values = {key: f.value for key, f in self.fields.items()}
-        return build_problem(values, base=self.base_problem(), relative_to=Path.cwd())
+        return build_problem(values, base=self.base_problem(), relative_to=Path.cwd(), data_dirs=self.data.dirs)
 
     def set_values(self, values: dict) -> None:
         """Set inputs from {dotted key: value in the field's unit} without a change event per value (values
@@ -257,11 +322,13 @@ class Controls:
 
 class FieldInput:
     """The GUI input of one schema field: a slider, number box, dropdown, checkbox or text, plus an
-    'auto'/'off' checkbox for an optional field; values in the field's unit."""
+    'auto'/'off' checkbox for an optional field; values in the field's unit. A data file is a dropdown of
+    the DataChoices `data`, never free text."""
 
     def __init__(self, gui, spec: Spec, value, opts: tuple, on_change, *, slider: bool = False,
-                 none_value: float | None = None):
+                 none_value: float | None = None, data: DataChoices | None = None):
         self.spec = spec
+        self.data = data if data is not None else DataChoices()
         self.none_value = none_value   #: the number shown while an optional's box is ticked
         unit = f" ({spec.unit})"
         label = f"{spec.label}{unit}" if spec.kind in ("float", "int") else spec.label
@@ -273,7 +340,10 @@ class FieldInput:
             h = gui.add_checkbox(label, bool(value), hint=hint)
         elif spec.kind == "choice":
             h = gui.add_dropdown(label, opts, initial_value=value, hint=hint)
-        elif spec.kind in ("str", "path"):
+        elif spec.kind == "path":
+            h = gui.add_dropdown(label, self.data.labels, initial_value=self.data.label(spec.key, value or ""),
+                                 hint=f"[{spec.key}] {spec.help}; {self.data.allowed()} (--data-dir DIR adds a folder)")
+        elif spec.kind == "str":
             h = gui.add_text(label, value or "", hint=hint)
         else:
             v = self._start_value(value)
@@ -294,12 +364,14 @@ class FieldInput:
         if event.client is not None and self.none_box.value:
             self.none_box.value = False
 
-    def _start_value(self, value):
-        """A number to show: the value, or (an optional's None) the low end of the range."""
+    def _start_value(self, value) -> float:
+        """A number to show: the value, or (an optional's None) the low end of the range. A float also for an
+        integer field: viser casts what a client sends to the handle's type, and an int handle would hold 1e300
+        as a 301-digit int, which msgpack cannot send on to the other tabs (their connections would fail)."""
         s = self.spec
         if value is None:
             value = self.none_value if self.none_value is not None else 0.0 if s.zero_is_none else (s.lo or 0.0)
-        return int(value) if s.kind == "int" else float(value)
+        return float(value)
 
     @property
     def value(self):
@@ -307,7 +379,11 @@ class FieldInput:
         if self.none_box is not None and self.none_box.value:
             return None
         v = self.handle.value
-        return int(v) if self.spec.kind == "int" else v
+        if self.spec.kind == "path":
+            return self.data.path(self.spec.key, v)
+        if self.spec.kind == "int" and math.isfinite(v) and v == int(v):
+            return int(v)   # any other number stays as it is, for Spec.check to refuse
+        return v
 
     def set(self, v) -> None:
         if self.none_box is not None:
@@ -316,7 +392,9 @@ class FieldInput:
                 return
         if self.spec.kind in ("float", "int"):
             self.handle.value = self._start_value(v)
-        elif self.spec.kind in ("str", "path"):
+        elif self.spec.kind == "path":
+            self.handle.value = self.data.label(self.spec.key, v or "")
+        elif self.spec.kind == "str":
             self.handle.value = v or ""
         else:
             self.handle.value = v

@@ -318,10 +318,19 @@ class Panels:
         env = _envelope_of(verdict)
         second = _second_envelope(verdict)
         head = envelope_text(env)
-        if sol.status == "optimal" and (getattr(sol, "summary", None) or {}).get("refined"):
+        summary = getattr(sol, "summary", None) or {}
+        if sol.status == "optimal" and summary.get("source") == "collocation":
+            head = f"the collocation seeded by the network's path flies the answer; the top layer's labels alone: {head}"
+        elif sol.status == "optimal" and (summary.get("refined") or summary.get("reached")):
             # The envelope is the top layer's labels: none met the tolerances, the refined path did.
-            head = f"the terminal refinement met the tolerances; the top layer's labels alone: {head}"
+            how = "the terminal refinement" if summary.get("refined") else "the whole-ascent correction"
+            head = f"{how} met the tolerances; the top layer's labels alone: {head}"
         lines = [f"**verdict** ({sol.status}{f', solve #{req_id}' if req_id is not None else ''}): {head}"]
+        cert = summary.get("certificate") or {}
+        if cert.get("status"):
+            runs = ", ".join(f"{r.get('seed')}: {r.get('status')}" for r in cert.get("runs", []) if isinstance(r, dict))
+            lines.append(f"**certification** (collocation): {cert['status']}" + (f" ({runs})" if runs else "")
+                         + (f"; {cert['reason']}" if cert.get("reason") else ""))
         if isinstance(verdict.get("binding"), str) and verdict["binding"]:
             lines.append(f"**binding limits**: {verdict['binding']}")
         diag = diagnosis_text(verdict.get("diagnosis"))

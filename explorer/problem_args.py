@@ -7,9 +7,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from solver import MODES, Problem, build_problem, load_problem, mode_class
+from solver import MODES, Budget, Cost, Problem, build_problem, load_problem, mode_class
 from solver.model import schema
 from solver.model.schema import Spec
+from solver.network.budget import DEFAULT_MAX_ARCS, DEFAULT_MAX_MEMORY_GB, GB
 from solver.network.modes import choices, variant
 
 SET = "set:"          # argparse dest prefix of a schema field's flag
@@ -97,3 +98,60 @@ def problem_from_args(args: argparse.Namespace, defaults: bool = False) -> Probl
     if "grid.m" in values and "grid.K" not in values and base.grid.K > values["grid.m"]:
         values["grid.K"] = values["grid.m"]   # a smaller grid keeps a field of view that fits
     return build_problem(values, base=base, relative_to=Path.cwd())
+
+
+# ---------------------------------------------------------------------------------------------
+# The work budget (solver.network.budget): flags, and the one-line refusal the CLI and the GUI print
+
+def _positive_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = -1.0
+    if not x > 0 or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return x
+
+
+def add_budget_args(ap: argparse.ArgumentParser, confirm: bool) -> None:
+    """--max-arcs and --max-memory; confirm: also --yes, which solves a request over them anyway."""
+    g = ap.add_argument_group("work budget (each request's cost is estimated before it starts)")
+    g.add_argument("--max-arcs", type=_positive_float, default=DEFAULT_MAX_ARCS, metavar="N",
+                   help=f"the most work a request may cost, in paper-mode arcs (a dynamic arc counts as the paper arcs "
+                        f"its RK4 steps cost; its refinement, polish and a verdict's re-solves count; default "
+                        f"{DEFAULT_MAX_ARCS:g}: a minute or two on one core)")
+    g.add_argument("--max-memory", type=_positive_float, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
+                   help=f"the most memory the labels of a request may take (default {DEFAULT_MAX_MEMORY_GB:g} GB)")
+    if confirm:
+        g.add_argument("--yes", action="store_true", help="solve a request over the budget anyway")
+
+
+def budget_from_args(args: argparse.Namespace) -> Budget:
+    return Budget(max_arcs=getattr(args, "max_arcs", DEFAULT_MAX_ARCS),
+                  max_memory_gb=getattr(args, "max_memory", DEFAULT_MAX_MEMORY_GB))
+
+
+def sci(x: float) -> str:
+    """6.4e10, 2e9: a count in the messages' short form."""
+    mant, exp = f"{x:.1e}".split("e")
+    return f"{mant.rstrip('0').rstrip('.')}e{int(exp)}"
+
+
+def cost_text(cost: Cost) -> str:
+    """'about 2.3e8 arcs', or for the dynamic mode 'about 8.2e5 arcs, the work of 4.4e8 paper-mode arcs ...'."""
+    if cost.work == cost.arcs:
+        return f"about {sci(cost.arcs)} arcs"
+    extra = "refinement, polish and verdict solves" if cost.mode.diagnosable else "refinement and polish"
+    return f"about {sci(cost.arcs)} arcs, the work of {sci(cost.work)} paper-mode arcs with the {extra}"
+
+
+def refusal(cost: Cost, budget: Budget) -> str | None:
+    """Why a request is over the budget, in one line naming the estimate, the budget, its flag and the fields
+    to lower; None when it fits."""
+    over = budget.over(cost)
+    if over is None:
+        return None
+    if over == "work":
+        return f"{cost_text(cost)} (budget {sci(budget.max_arcs)}, --max-arcs); lower {cost.fields}"
+    return (f"about {sci(cost.labels)} labels to keep, {cost.memory / GB:.2g} GB (budget {budget.max_memory_gb:g} GB, "
+            f"--max-memory); lower {cost.fields}")

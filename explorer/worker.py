@@ -34,7 +34,9 @@ class SolveWorker:
       on_done(req, solution, error) -- exactly one of solution / error is not None.
     finish_fn(solution, superseded) -> solution, if given, runs after the first on_done (the trajectory is on
     screen by then) and its result is delivered by a second on_done: slow steps such as the margin polish and
-    the re-simulation follow. superseded() is True once a newer request waits: the finish may stop early.
+    the re-simulation follow. A sequence of such functions runs in order, each from the one before and each
+    result delivered (the polish, then the certification). superseded() is True once a newer request waits:
+    the finish may stop early, and the next stages do not run.
     """
 
     def __init__(self, solve_fn: Callable, *, on_start=None, on_layer=None, on_done=None, finish_fn=None,
@@ -145,10 +147,15 @@ class SolveWorker:
             try:
                 if not self._superseded() and self._on_done is not None:
                     self._on_done(req, sol, err)
-                    if err is None and self._finish_fn is not None and not self._superseded():
-                        full = self._finish_fn(sol, self._superseded)
+                    stages = self._finish_fn if isinstance(self._finish_fn, (list, tuple)) else \
+                        () if self._finish_fn is None else (self._finish_fn,)
+                    for stage in stages if err is None else ():
+                        if self._superseded():
+                            break
+                        full = stage(sol, self._superseded)
                         if full is not sol and not self._superseded():
                             self._on_done(req, full, None)
+                        sol = full
                     self.completed += 1
             except Exception as e:    # noqa: BLE001 -- a display error must not kill the worker
                 log.exception("result display failed: %s: %s", type(e).__name__, e)

@@ -1,6 +1,6 @@
-"""The direct-collocation baseline on the rotating-Earth 3-DOF model (issue 12, item 4): its CasADi right-hand side
+"""The direct-collocation baseline on the rotating-Earth 3-DOF model: its CasADi right-hand side
 against the Numba model (solver.model.rotating_eom), and the optimum from the network's guess at 50 deg on a small
-mesh (20 + 30 intervals; the whole file takes ~35 s here)."""
+mesh (20 + 30 intervals)."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from solver import ProblemError, default_problem, mode_class, solve
+from solver import ProblemError, default_problem, mode_class
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.baselines.collocation_rotating import (ALPHA_PATH_EPS, SCALE, build_rotating_model, plane_normal_ecef,
                                                    rhs_with_air, solve_collocation_rotating)
 from solver.model import rotating

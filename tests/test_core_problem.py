@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from solver import ProblemError, Weights, default_problem, load_problem, mode_of, solve
+from solver import ProblemError, Weights, default_problem, load_problem, mode_of
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.model.constants import DEG
 from solver.model.resources import DEFAULT_VEHICLE
 
@@ -210,8 +211,10 @@ def test_missing_vehicle_file(tmp_path):
 def test_garbled_vehicle_file(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text("[vehicle\nname = 'x'\n")
-    e = expect(lambda: load_problem(path), f"vehicle file {path}", "valid TOML", "\"parse error")
-    assert "line 1" in str(e)
+    with pytest.raises(ProblemError) as ei:
+        load_problem(path)
+    assert str(ei.value) == (f"{path}, line 1, column 9: must be a vehicle TOML file (valid TOML), got a parse error "
+                             f"(Expected ']' at the end of a table declaration)")
 
 
 def test_vehicle_file_missing_a_required_key(tmp_path):
@@ -228,12 +231,16 @@ def test_vehicle_file_missing_a_table(tmp_path):
 
 
 def test_vehicle_file_non_number(tmp_path):
+    """A text value of the file is described, not quoted, and the message says where it is."""
     path = toml_with(tmp_path, ("reference_diameter = 1.5", 'reference_diameter = "wide"'))
-    expect(lambda: load_problem(path), "vehicle.reference_diameter", "a finite number in (0, 20] m", "'wide'")
+    e = expect(lambda: load_problem(path), "vehicle.reference_diameter", "a finite number in (0, 20] m",
+               "a string of 4 characters")
+    line = next(i for i, ln in enumerate(path.read_text().split("\n"), 1) if ln.startswith("reference_diameter"))
+    assert str(e).endswith(f"({path}, line {line})"), str(e)
     path = toml_with(tmp_path, ("alpha_max = 20.0", 'alpha_max = "twenty"'))
-    expect(lambda: load_problem(path), "constraints.alpha_max", "a finite number", "'twenty'")
+    expect(lambda: load_problem(path), "constraints.alpha_max", "a finite number", "a string of 6 characters")
     path = toml_with(tmp_path, ("[constants]", '[grid]\nm = "many"\n\n[constants]'))
-    expect(lambda: load_problem(path), "grid.m", "an integer", "'many'")
+    expect(lambda: load_problem(path), "grid.m", "an integer", "a string of 4 characters")
 
 
 def test_vehicle_file_sections_override(tmp_path):

@@ -16,7 +16,8 @@ import solver.network.solution as solution_mod
 import solver.network.sweep as sweep_mod
 from naive import paper_problem
 from explorer.cli import STATUS_EXIT
-from solver import Solution, solve, summary_rows
+from solver import Solution, summary_rows
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.network.layout import NS, S_BETA, S_R
 from solver.model.params import pack
 from solver.model.physics import atmosphere_v

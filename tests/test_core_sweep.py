@@ -12,7 +12,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 import naive
-from solver import Weights, solve
+from solver import Weights
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.model.constants import DEG
 from solver.network.grid import range_angles
 from solver.network.layout import NC, S_ALPHA, S_ALPHA_TRIM, S_GAMMA, S_M, S_T, S_V

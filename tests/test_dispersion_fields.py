@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from solver import ProblemError, build_problem, default_problem, flat_values, load_problem, solve
+from solver import ProblemError, build_problem, default_problem, flat_values, load_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.baselines.collocation import build_model
 from solver.baselines.fastsim import R_MAXQ
 from solver.baselines.ga import fast_flight
@@ -68,9 +69,10 @@ def test_out_of_range_is_refused_naming_the_key(key, bad, base, tmp_path):
     with pytest.raises(ProblemError) as e:
         build_problem({key: bad}, base=base)
     assert str(e.value) == want and e.value.field == key
+    path = _vehicle_file(tmp_path, f"{key.split('.')[1]} = {bad}")
     with pytest.raises(ProblemError) as e:
-        load_problem(_vehicle_file(tmp_path, f"{key.split('.')[1]} = {bad}"))
-    assert str(e.value) == want
+        load_problem(path)
+    assert str(e.value).startswith(f"{want} ({path}, line "), str(e.value)   # and where in the file
     with pytest.raises(ProblemError, match=f"^{key}: must be"):
         base.replace(data={key.split(".")[1]: float(bad)})
 

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from solver import default_problem, solve
+from solver import default_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.network.modes.kernels_dynamic import ARC_LANDED, fly_arc
 from solver.network.layout import NS, S_BETA, S_GAMMA, S_M, S_R, S_T, S_THETA, S_V
 from solver.network.modes.dynamic import DynamicModel
@@ -152,8 +153,9 @@ def test_terminal_refinement_on_a_coarse_grid():
     assert abs(r["final_dV_m_s"]) <= 0.1 and abs(r["final_dV_rel"]) <= 0.005
     assert abs(r["final_dgamma_deg"]) <= 0.01 and abs(r["final_dh_m"]) <= 10.0
     assert s["max_q_alpha"] <= prob.constraints.q_alpha_max * (1 + 1e-9)
-    # Without the refinement the same grid misses: the refinement is what met the tolerances.
-    off = solve(prob.replace(dynamic={"refine_arcs": 0}))
+    # Without the refinement (and the polish's whole-ascent correction) the same grid misses: the refinement is
+    # what met the tolerances.
+    off = solve(prob.replace(dynamic={"refine_arcs": 0, "polish_knots": 0}))
     assert off.status == "tolerance_not_met"
     assert off.summary["refined"] is False
     assert abs(off.summary["dV_rel"]) > 0.005 or abs(off.summary["dgamma_deg"]) > 0.5

@@ -28,7 +28,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from solver import default_problem, solve
+from solver import default_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.model.params import P_DROP1, P_MU, pack
 from solver.model.physics import atmosphere, eom, stage_at
 from solver.network.modes.dynamic import DynamicModel

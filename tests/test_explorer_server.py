@@ -120,7 +120,7 @@ def test_fifty_random_slider_changes_latest_wins(app):
     for gap in gaps:
         h, lo, hi = rng.choice(sliders)
         v = rng.uniform(lo, hi)
-        h.value = int(round(v)) if isinstance(h.value, int) else round(v, 2)
+        h.value = int(round(v)) if h.precision == 0 else round(v, 2)   # an integer field's box: whole numbers
         stamps.append(time.monotonic())
         time.sleep(gap)
     assert responsive(app)                    # the server answered while solves were being replaced

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from solver import load_problem, solve
+from solver import load_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.network.modes.dynamic import DynamicModel
 
 MEMBER_08 = Path(__file__).resolve().parent.parent / "assets" / "vehicles" / "family" / "08_alpha_max_30deg.toml"

@@ -10,7 +10,8 @@ import numpy as np
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-from solver import ProblemError, build_problem, default_problem, solve
+from solver import ProblemError, build_problem, default_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.network.solution import STATUSES
 
 #: A small network: about 0.2 s a solve here, so 200 problems take about a minute.

@@ -23,7 +23,8 @@ from rerun.chunk import RrdReader
 
 from explorer import recording as R
 from explorer.cli import EXIT_NO_VIEWER, STATUS_EXIT
-from solver import default_problem, solve
+from solver import default_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver import mode_of
 from solver.network.layout import S_BETA, S_R
 

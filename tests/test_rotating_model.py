@@ -1,4 +1,4 @@
-"""The rotating-Earth 3-DOF model (issue 12) against physics: the planar model at omega_E = 0, the pad's speed,
+"""The rotating-Earth 3-DOF model against physics: the planar model at omega_E = 0, the pad's speed,
 conservation in a vacuum coast, the azimuth formula and the orbit's inclination, dog-legs refused, J2 node drift."""
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from solver import ProblemError, default_problem, load_problem, solve
+from solver import ProblemError, default_problem, load_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.model import rotating
 from solver.model.params import P_AERO_SCALE, P_LPN_X, P_LPN_Z, P_MU, P_T2, P_THRUST_SCALE, pack
 from solver.model.program import fly_program

@@ -1,4 +1,4 @@
-"""The dynamic network over the rotating Earth (issue 12, the network): mode dispatch, the 3-DOF arcs against the
+"""The dynamic network over the rotating Earth: mode dispatch, the 3-DOF arcs against the
 planar network at omega_E = 0, the goal, the inclination (azimuth trim) and its re-simulation, the pitch-rate
 limit, the files, and the paper mode's refusal. Small grids: seconds each."""
 from __future__ import annotations
@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from solver import MODES, ProblemError, Solution, default_problem, mode_class, mode_of, solve
+from solver import MODES, ProblemError, Solution, default_problem, mode_class, mode_of
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.network.modes.rotating import RotatingModel
 from solver.network.solve import make_model, resimulate_solution
 from solver.model.trajectory import ROTATING_EXTRA_COLUMNS, TRAJECTORY_COLUMNS
@@ -17,6 +18,11 @@ DEG = math.pi / 180.0
 SMALL = dict(layers=30, gamma_bins=64, n_controls=7, max_labels=100, dt_max=0.75, dt_max_high=4.0)
 KEYS = ("final_inclination_deg", "launch_azimuth_deg", "final_V_inertial_m_s", "final_V_relative_m_s",
         "stage2_propellant_left_kg", "dV_rel", "dgamma_deg", "max_pitch_rate_deg_s", "solve_time_s")
+
+# The 3-D collocation optimum of rotating_example.toml at 50 deg (solver.baselines.collocation_rotating seeded by the
+# documented grid's answer; `python bench/rotating_bench.py --collocation --inclinations 50`): a fixed reference, so
+# a bench run cannot move the test's threshold.
+COLLOCATION_MARGIN_50_DEG_KG = 130.36
 
 
 def rotating(inclination=None, orbit_pass="ascending", dynamic=SMALL, **mission):
@@ -95,9 +101,7 @@ def test_the_azimuth_trim_meets_the_inclination():
     # Polar on the explorer preset (optimal there, measured).
     sol = solve(rotating(90.0, dynamic=mode_class("dynamic").interactive["dynamic"]))
     s = sol.summary
-    assert sol.status in ("optimal", "unreachable")
-    if sol.status != "optimal":
-        pytest.skip("not optimal on this grid: " + sol.message)
+    assert sol.status == "optimal", sol.message
     # Untrimmed, the corrected azimuth leaves ~+0.1 deg (docs/MODEL.md, section 12); the trim removes it.
     assert s["azimuth_trim"]["initial_error_deg"] > 0.03
     # The trim stops at 0.005 deg; a refinement after it (V or gamma left the tolerances) moves the
@@ -208,14 +212,11 @@ def test_the_two_stage_polish_and_its_stop():
 
 def test_the_3d_polish_search_comes_near_the_collocation_optimum():
     """The 3-D polish searches in scaled weights with a dogbox restoration (rotating.POLISH_SEARCH_3D; docs/MODES.md,
-    "How both stages search"). On the explorer preset at 50 deg it keeps >= 97 % of the 3-D collocation margin of
-    the last bench run (bench/results/rotating_bench.json). The unscaled search with trf kept 95.4 % there."""
-    import json
-    from pathlib import Path
+    "How both stages search"). On the explorer preset at 50 deg it keeps >= 97 % of the 3-D collocation optimum's
+    margin. The unscaled search with trf kept 95.4 % there."""
     from solver import load_problem, polish_solution
     from solver.model.resources import VEHICLES_DIR
-    rows = json.loads((Path(__file__).resolve().parent.parent / "bench" / "results" / "rotating_bench.json").read_text())["rows"]
-    ref = next(r["collocation"]["margin_kg"] for r in rows if r["grid"] == "documented" and r["inclination_deg"] == 50.0)
+    ref = COLLOCATION_MARGIN_50_DEG_KG
     p = load_problem(VEHICLES_DIR / "rotating_example.toml", mission={"inclination": math.radians(50.0)})
     p = p.replace(dynamic=dict(RotatingModel.interactive["dynamic"]), options={"resimulate": False})
     done = polish_solution(solve(p, polish=False))

@@ -160,7 +160,10 @@ def gui():
 
 
 def test_gui_has_every_field_with_the_schema_unit_and_range_and_sets_it(gui, base, tmp_path):
-    c = Controls(gui, default_problem())
+    for s in SPECS:   # the data files the GUI offers: in a --data-dir folder (new_value copies them there)
+        if s.kind == "path":
+            new_value(s, base[s.key], tmp_path)
+    c = Controls(gui, default_problem(), data_dirs=(tmp_path,))
     c.build_problem()
     assert set(c.fields) == {s.key for s in SPECS}
     for s in SPECS:
@@ -199,4 +202,4 @@ def test_every_command_prints_its_help(command, capsys):
     out = capsys.readouterr().out
     assert "usage:" in out
     if command != "study":
-        assert "0.58 % of" in out
+        assert "0.58 % of" in " ".join(out.split())   # wherever argparse wraps the line

@@ -95,12 +95,12 @@ def _doc(**tables) -> dict:
 
 @pytest.mark.parametrize("change, text", [
     (dict(vary=[{"key": "vehicle.upper_mas", "values": [1.0]}]),
-     "[[vary]] 1 key: unknown key 'vehicle.upper_mas' (did you mean 'vehicle.upper_mass'?)"),
+     "[[vary]] 1 key: unknown key (did you mean 'vehicle.upper_mass'?)"),
     (dict(vary=[{"key": "final.altitude", "values": [2e5, -1.0]}]),
      "[[vary]] 1 values[1]: final.altitude: must be a finite number in (0, 2e+06] m, got -1.0"),
     (dict(vary=[{"key": "final.altitude", "values": []}]), "[[vary]] 1 values: must be a non-empty list"),
     (dict(disperse=[{"key": "stage.2.vacuum_isp", "distribution": "gauss", "sigma": 1.0}]),
-     "[[disperse]] 1 distribution: must be one of 'normal', 'uniform', got 'gauss'"),
+     "[[disperse]] 1 distribution: must be one of 'normal', 'uniform', got a string of 5 characters"),
     (dict(disperse=[{"key": "stage.2.vacuum_isp", "half_width": 1.0}]),
      "[[disperse]] 1 half_width: does not apply to a normal distribution"),
     (dict(disperse=[{"key": "stage.2.vacuum_isp", "sigma": 1.0, "sigma_rel": 0.1}]),
@@ -108,17 +108,17 @@ def _doc(**tables) -> dict:
     (dict(disperse=[{"key": "stage.2.vacuum_isp", "sigma_rel": -0.1}]), "[[disperse]] 1 sigma_rel: must be a finite"),
     (dict(disperse=[{"key": "dynamic.layers", "sigma": 1.0}]), "'dynamic.layers' is an integer field"),
     (dict(disperse=[{"key": "stage.2.vacuum_isp", "sigma": 1.0, "bins": 3}]),
-     "[[disperse]] 1: unknown key 'bins'"),
-    (dict(study={"samples": 4, "sede": 3}), "[study]: unknown key 'sede' (did you mean 'seed'?)"),
+     "[[disperse]] 1: unknown key (known: key, distribution, "),
+    (dict(study={"samples": 4, "sede": 3}), "[study]: unknown key (did you mean 'seed'?)"),
     (dict(study={"samples": 0}), "[study] samples: must be an integer >= 1, got 0"),
     (dict(study={}), "[study] samples: missing"),
-    (dict(study={"samples": 2, "vehicle": "no/such.toml"}), "[study] vehicle: no such file 'no/such.toml'"),
+    (dict(study={"samples": 2, "vehicle": "no/such.toml"}), "[study] vehicle: no such file (looked in"),
     (dict(study={"samples": 2, "overrides": {"dynamic": {"layerz": 3}}}),
-     "[study] overrides: dynamic.layerz: unknown key 'dynamic.layerz' (did you mean 'dynamic.layers'?)"),
+     "[study] overrides: unknown key (did you mean 'dynamic.layers'?)"),
     (dict(study={"samples": 2, "overrides": {"dynamic.layers": 1}}),
      "[study] overrides: dynamic.layers: must be an integer in [2, 10000], got 1"),
     (dict(study={"samples": 2, "batch_size": 0}), "[study] batch_size: must be an integer >= 1, got 0"),
-    (dict(grid={}), "spec: unknown key 'grid'"),
+    (dict(grid={}), "spec: unknown key (known: study, vary, disperse)"),
 ])
 def test_spec_errors_name_the_field(change, text):
     with pytest.raises(StudyError) as e:
@@ -140,8 +140,8 @@ def test_cli_bad_spec_is_one_line(tmp_path):
                        capture_output=True, text=True, timeout=120, env=_env())
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr
-    assert r.stderr.strip() == ("error: [[vary]] 1 key: unknown key 'vehicle.upper_mas' "
-                                "(did you mean 'vehicle.upper_mass'?)")
+    assert r.stderr.strip() == (f"error: [[vary]] 1 key: unknown key (did you mean 'vehicle.upper_mass'?) "
+                                f"({bad}, line 2)")
 
 
 def test_packaged_specs_parse():

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from solver import default_problem, solve
+from solver import default_problem
+from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
 from solver.network.envelope import envelope
 from solver.network.layout import NS, S_GAMMA, S_R, S_V
 from solver.network.verdict import relaxed

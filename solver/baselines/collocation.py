@@ -208,7 +208,8 @@ class _NLP:
     theta in the attitude formulation); U[ph] the control per interval: alpha (rad) or d theta/dt / RATE_SCALE.
     """
 
-    def __init__(self, problem: Problem, n1: int, n2: int, aero_interp: str = AERO_SMOOTH):
+    def __init__(self, problem: Problem, n1: int, n2: int, aero_interp: str = AERO_SMOOTH,
+                 ipopt_options: dict | None = None):
         import casadi as ca
         self.problem = problem
         self.n = (n1, n2)
@@ -291,7 +292,8 @@ class _NLP:
         opti.subject_to(xf[0] == mi.v_f / SCALE[0])
         opti.subject_to(xf[1] == mi.gamma_f / SCALE[1])
         opti.minimize((self.tf - self.t1) / 100.0)
-        opti.solver("ipopt", dict(IPOPT_OPTIONS, **(POLISH_IPOPT_OPTIONS if aero_interp == AERO_EXACT else {})))
+        opti.solver("ipopt", dict(IPOPT_OPTIONS, **(POLISH_IPOPT_OPTIONS if aero_interp == AERO_EXACT else {}),
+                                  **(ipopt_options or {})))
 
     # ---- times of every column of X in each phase
     def times(self, tf: float):
@@ -472,7 +474,8 @@ def guess_network(nlp: _NLP, network) -> dict:
 def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAULT, guesses=("linear", "program"),
                       ga_program: dict | None = None, continuation=CONTINUATION, polish: bool = True,
                       verbose: bool = False, stop_at_first: bool = False, network=None,
-                      network_continuation=NETWORK_CONTINUATION) -> CollocationResult:
+                      network_continuation=NETWORK_CONTINUATION, ipopt_options: dict | None = None,
+                      stop=None, abandon_failed: bool = False) -> CollocationResult:
     """Solve the two-phase minimum-time ascent from each initial guess by q*alpha continuation.
 
     guesses: names among "linear" (crude), "program" (the problem's eq 9 program flown forward), "ga"
@@ -480,7 +483,10 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
     Solution or its trajectory dict; the caller solves the network, since the baselines do not import it).
     Each guess goes through the continuation (`network_continuation` for the network guess) on the smooth
     model, then (polish=True) one solve with the exact bilinear aero tables. The reported optimum is the
-    converged run with the smallest t_f; every run's status is kept in `runs`.
+    converged run with the smallest t_f; every run's status is kept in `runs`. ipopt_options override
+    IPOPT_OPTIONS (e.g. a lower "ipopt.max_cpu_time"); stop() True skips the remaining guesses. abandon_failed:
+    a continuation step that fails ends its guess's chain (a looser limit that fails makes the tighter ones
+    start from a poor point; a certification needs its answer quickly).
     """
     unknown = [g for g in guesses if g not in ("linear", "program", "ga", "network")]
     if unknown:
@@ -490,12 +496,14 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
     if not guesses:
         raise ValueError("guesses: name at least one initial guess")
     t_all = time.perf_counter()
-    nlp = _NLP(problem, n1, n2, AERO_SMOOTH)
-    exact = _NLP(problem, n1, n2, AERO_EXACT) if polish else None
+    nlp = _NLP(problem, n1, n2, AERO_SMOOTH, ipopt_options)
+    exact = _NLP(problem, n1, n2, AERO_EXACT, ipopt_options) if polish else None
     t_build = time.perf_counter() - t_all
     qa = problem.constraints.q_alpha_max
     runs = []
     for g in guesses:
+        if stop is not None and runs and stop():
+            break
         if g == "linear":
             guess = guess_linear(nlp)
         elif g == "program":
@@ -524,6 +532,8 @@ def solve_collocation(problem: Problem, n1: int = N1_DEFAULT, n2: int = N2_DEFAU
             log.log(logging.INFO if verbose else logging.DEBUG,
                     "collocation [%s] x%g q*alpha, %s aero: %s, %d iterations, t_f = %.3f s, %.1f s",
                     g, fac, prog.aero_interp, status, it, vals["tf"], w)
+            if abandon_failed and not ok:
+                break
         runs.append(CollocationRun(guess=g, stages=stages, success=ok and stages[-1]["q_alpha_factor"] == 1.0,
                                    status=status, t_f=vals["tf"], wall_time_s=wall, iterations=iters, solution=vals))
         if stop_at_first and runs[-1].success:

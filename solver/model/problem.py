@@ -8,22 +8,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from . import rotating, schema
 from .constants import (DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, DEG, G0_M_S2, OMEGA_EARTH_RAD_S,
                         R0_EARTH_M)
-from .resources import DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
-from .schema import STAGE, ProblemError, UnknownKey, validate
+from .files import FileError, check_column, parse_toml, read_csv, read_text, toml_line, where
+from .resources import DATA_FOLDERS, DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
+from .schema import STAGE, Described, ProblemError, UnknownKey, validate
 
 __all__ = ["AeroTables", "AlphaProgram", "AtmosphereTable", "Constraints", "DataFiles", "DynamicSettings", "Grid",
            "Mission", "ModelOptions", "Options", "Problem", "ProblemError", "Stage", "Vehicle", "Weights",
-           "build_problem", "default_problem", "flat_values", "load_problem"]
+           "build_problem", "check_data_path", "default_problem", "flat_values", "load_problem"]
+
+
+#: m, the least climb from the launch to the top layer: with layers closer than this the arcs' landings are lost
+#: in the radius's rounding (the replay of an arc no longer lands where the sweep's did)
+MIN_CLIMB_M = 100.0
 
 
 @dataclass(frozen=True)
@@ -146,8 +151,9 @@ class Mission:
 
     def __post_init__(self):
         validate(self, "mission")
-        if self.h_f <= self.h0:
-            raise ProblemError("final.altitude", f"above the launch altitude initial.altitude = {self.h0:g} m", self.h_f)
+        if self.h_f < self.h0 + MIN_CLIMB_M:
+            raise ProblemError("final.altitude", f"at least {MIN_CLIMB_M:g} m above the launch altitude initial.altitude "
+                               f"= {self.h0:g} m", self.h_f)
         if self.initial_speed <= 0:
             raise ProblemError("initial.speed", "> 0 (set it, or use a latitude below 90 deg)", self.initial_speed)
 
@@ -316,6 +322,10 @@ class Problem:
     source: str = ""                    #: the vehicle file it came from
 
     def __post_init__(self):
+        h0 = self.mission.h0
+        if self.target_altitude < h0 + MIN_CLIMB_M:   # the layers between would be one altitude
+            raise ProblemError("grid.target_altitude", f"at least {MIN_CLIMB_M:g} m above the launch altitude "
+                               f"initial.altitude = {h0:g} m", self.grid.target_altitude)
         # Cross-section rule: the rotating model flies to final.inclination, which the site must reach directly.
         if self.model.dynamics == "rotating":
             rotating.check_site(self.mission)
@@ -421,19 +431,43 @@ def _data_path(value: str, base: Path | None) -> str:
     return str(p.resolve())
 
 
+PATH_SHOWN_CHARS = 200   # a refused path longer than this is cut in the message
+
+
+def data_folders_text(data_dirs: Sequence[Path]) -> str:
+    """The allowed data folders by name, for messages (a remote user learns no more of the server's disk)."""
+    return ", ".join(["packaged", *(Path(d).name or str(d) for d in data_dirs)])
+
+
+def check_data_path(key: str, path: str, data_dirs: Sequence[Path]) -> None:
+    """ProblemError unless `path` is "" (the packaged table) or a file directly in a packaged data folder or one
+    of data_dirs, links followed: the explorer reads no other file, whatever a client sends."""
+    if not path:
+        return
+    folders = {Path(d).resolve() for d in (*DATA_FOLDERS, *data_dirs)}
+    if Path(path).resolve().parent in folders:
+        return
+    got = path if len(path) <= PATH_SHOWN_CHARS else path[:PATH_SHOWN_CHARS] + "..."
+    raise ProblemError(key, f"a packaged table or a CSV in --data-dir folders ({data_folders_text(data_dirs)})", got)
+
+
 def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, source: str | None = None,
-                  relative_to: Path | None = None) -> Problem:
+                  relative_to: Path | None = None, data_dirs: Sequence[Path] | None = None) -> Problem:
     """A Problem from {dotted key: value in the schema's unit}, over `base` (or over the defaults).
 
     An unknown key is an error naming the closest known key; every value is checked against its spec.
     The weights are scaled to sum 1. Data paths are resolved against `relative_to` (the vehicle file's
-    folder), and the tables are read again only when a path or data.aero_axial_scale changed.
+    folder), and the tables are read again only when a path or data.aero_axial_scale changed. data_dirs
+    (the explorer's): a data path given in `values` must be a packaged table or a CSV in one of these folders
+    (check_data_path); None: any file.
     """
     flat = flat_values(base) if base is not None else {}
     for key, v in values.items():
         s = schema.spec(key)            # raises UnknownKey
         if s.kind == "path":
             v = _data_path(s.check(v), relative_to)
+            if data_dirs is not None:
+                check_data_path(key, v, data_dirs)
         flat[key] = v
     weights = [k for k in values if k.startswith("weights.")]
     if weights:   # scaled to sum 1 first: the inputs need only be >= 0 (each is checked in [0, 1] after)
@@ -444,7 +478,7 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
     if base is None:
         for key in REQUIRED:
             if key not in flat:
-                raise ProblemError(key, "present in the vehicle file", "missing")
+                raise ProblemError(key, "present in the vehicle file", Described("missing"))
     kw: dict[str, dict] = {name: {} for name in _SECTIONS}
     stages: dict[int, dict] = {n: {} for n in range(1, schema.N_STAGES + 1)}
     for key, v in flat.items():
@@ -476,16 +510,20 @@ AERO_ALPHA_SPAN = 30.0 * DEG     # rad, half-span of the built C_L/C_D table
 AERO_ALPHA_POINTS = 121          # 0.5 deg steps
 
 
-def _read_csv(path: Path, ncols: int) -> np.ndarray:
-    try:
-        rows = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        data = np.array([[float(x) for x in ln.split(",")] for ln in rows[1:]])
-    except (FileNotFoundError, IsADirectoryError):
-        raise ProblemError(str(path), "an existing CSV file", "missing file") from None
-    except ValueError as e:
-        raise ProblemError(str(path), f"a CSV with a header and {ncols} numeric columns", str(e)) from None
-    if data.ndim != 2 or data.shape[1] != ncols:
-        raise ProblemError(str(path), f"a CSV with {ncols} numeric columns", data.shape)
+AXIAL_COLUMNS = "Mach, C_A"
+NORMAL_COLUMNS = "Mach, C_N_alpha per degree"
+ATMOSPHERE_COLUMNS = "altitude m, T K, p Pa, rho kg/m^3"
+
+
+def _read_csv(path: Path, ncols: int, what: str = "") -> np.ndarray:
+    """The numeric rows of a data CSV (files.read_csv: errors name the file and line, never its text)."""
+    return read_csv(path, ncols, what or f"{ncols} columns")[0]
+
+
+def _read_table(path: Path, columns: str, ncols: int) -> np.ndarray:
+    """A data table whose first column increases strictly down the file (Mach, altitude): it is interpolated."""
+    data, lines = read_csv(path, ncols, columns)
+    check_column(path, data, lines, 0, "increasing", columns)
     return data
 
 
@@ -494,8 +532,8 @@ def build_aero(axial_csv: Path, normal_csv: Path, span: float = AERO_ALPHA_SPAN,
     """C_L, C_D(alpha, Mach) from C_A(M) and C_N_alpha(M) (per degree): C_N = C_N_alpha alpha,
     C_L = C_N cos(alpha) - C_A sin(alpha), C_D = C_N sin(alpha) + C_A cos(alpha) (docs/MODEL.md);
     C_A is first multiplied by axial_scale (data.aero_axial_scale)."""
-    ax = _read_csv(axial_csv, 2)
-    nr = _read_csv(normal_csv, 2)
+    ax = _read_table(axial_csv, AXIAL_COLUMNS, 2)
+    nr = _read_table(normal_csv, NORMAL_COLUMNS, 2)
     mach = np.union1d(ax[:, 0], nr[:, 0])
     ca = np.interp(mach, ax[:, 0], ax[:, 1]) * axial_scale
     cna = np.interp(mach, nr[:, 0], nr[:, 1]) / DEG   # per rad
@@ -509,7 +547,10 @@ def build_aero(axial_csv: Path, normal_csv: Path, span: float = AERO_ALPHA_SPAN,
 
 
 def load_atmosphere(csv: Path) -> AtmosphereTable:
-    d = _read_csv(csv, 4)
+    d, lines = read_csv(csv, 4, ATMOSPHERE_COLUMNS)
+    check_column(csv, d, lines, 0, "increasing", ATMOSPHERE_COLUMNS)
+    for col in (1, 2, 3):   # T, p and rho: their logarithms are interpolated
+        check_column(csv, d, lines, col, "positive", ATMOSPHERE_COLUMNS)
     return AtmosphereTable(altitude=d[:, 0], temperature=d[:, 1], pressure=d[:, 2], density=d[:, 3],
                            source=Path(csv).name)
 
@@ -533,7 +574,7 @@ def toml_values(doc: dict) -> dict[str, Any]:
             raise UnknownKey(table, list(schema.TABLES), "table")
         if table == STAGE:
             if not isinstance(body, list):
-                raise ProblemError(STAGE, "a list of [[stage]] tables", type(body).__name__)
+                raise ProblemError(STAGE, "a list of [[stage]] tables", Described(f"a {type(body).__name__}"))
             items = [(f"{STAGE}.{i + 1}", t) for i, t in enumerate(body)]
             if len(body) != schema.N_STAGES:
                 raise ProblemError(STAGE, f"exactly {schema.N_STAGES} [[stage]] tables", len(body))
@@ -549,21 +590,33 @@ def toml_values(doc: dict) -> dict[str, Any]:
     return out
 
 
+VEHICLE_FILE = "a vehicle TOML file"
+
+
+def _in_file(err: ProblemError, path: Path, text: str) -> ProblemError:
+    """err about a value of the vehicle file: its message with the value described, not quoted, and where it is."""
+    return ProblemError(err.field, err.allowed, err.got, f"{err.redacted()} ({where(path, toml_line(text, err.field))})")
+
+
 def load_problem(path: str | Path | None = None, **sections: Any) -> Problem:
     """Load a vehicle/mission TOML (the schema's units: degrees for angles) into a Problem; `sections`
-    then override whole sections with SI values, as in Problem.replace()."""
+    then override whole sections with SI values, as in Problem.replace(). An error names the file and the
+    line, and never quotes the file's text (files.py)."""
     path = Path(path) if path is not None else DEFAULT_VEHICLE
+    if not path.is_file():
+        raise ProblemError("vehicle file", "an existing TOML file", str(path))
+    text = read_text(path, VEHICLE_FILE)
+    doc = parse_toml(text, path, f"{VEHICLE_FILE} (valid TOML)")
     try:
-        doc = tomllib.loads(path.read_text())
-    except (FileNotFoundError, IsADirectoryError):
-        raise ProblemError("vehicle file", "an existing TOML file", str(path)) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ProblemError(f"vehicle file {path}", "valid TOML", f"parse error: {e}") from None
-    if not isinstance(doc.get("vehicle"), dict):
-        raise ProblemError("vehicle", "a [vehicle] table", "missing")
-    if not isinstance(doc.get(STAGE), list):
-        raise ProblemError(STAGE, "a list of [[stage]] tables", "missing")
-    prob = build_problem(toml_values(doc), source=str(path), relative_to=path.parent)
+        if not isinstance(doc.get("vehicle"), dict):
+            raise ProblemError("vehicle", "a [vehicle] table", Described("missing"))
+        if not isinstance(doc.get(STAGE), list):
+            raise ProblemError(STAGE, "a list of [[stage]] tables", Described("missing"))
+        prob = build_problem(toml_values(doc), source=str(path), relative_to=path.parent)
+    except FileError:     # a data table's error names that file and its line
+        raise
+    except ProblemError as e:
+        raise _in_file(e, path, text) from None
     return prob.replace(**sections) if sections else prob
 
 

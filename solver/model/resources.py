@@ -20,7 +20,10 @@ def assets_root() -> Path:
 ASSETS = assets_root()
 VEHICLES_DIR = ASSETS / "vehicles"
 DEFAULT_VEHICLE = VEHICLES_DIR / "default.toml"
-DEFAULT_AXIAL = ASSETS / "aero" / "aero_axial.csv"
-DEFAULT_NORMAL_SLOPE = ASSETS / "aero" / "aero_normal_slope.csv"
-DEFAULT_ATMOSPHERE = ASSETS / "atmosphere" / "us1976_above_86km.csv"
+AERO_DIR = ASSETS / "aero"
+ATMOSPHERE_DIR = ASSETS / "atmosphere"
+DATA_FOLDERS = (AERO_DIR, ATMOSPHERE_DIR)    #: the packaged data tables' folders
+DEFAULT_AXIAL = AERO_DIR / "aero_axial.csv"
+DEFAULT_NORMAL_SLOPE = AERO_DIR / "aero_normal_slope.csv"
+DEFAULT_ATMOSPHERE = ATMOSPHERE_DIR / "us1976_above_86km.csv"
 EARTH_TEXTURE = ASSETS / "earth_bmng_1024.jpg"

@@ -26,6 +26,41 @@ N_STAGES = 2
 AUTO, OFF = "auto", "off"  # the words a file or the command line uses for an optional field's None
 
 
+MAX_DIGITS_SHOWN = 30      # an integer with more digits is described by its length (repr of a huge int raises)
+
+
+class Described(str):
+    """A description the code wrote in place of a value ("missing"): shown as it is, never redacted."""
+
+
+def value_text(v: Any) -> str:
+    """repr(v), except that an integer too long to print is described by its size."""
+    if isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > MAX_DIGITS_SHOWN / math.log10(2):
+        return f"an integer of about {int(v.bit_length() * math.log10(2))} digits"
+    if isinstance(v, (list, tuple)):
+        inner = ", ".join(value_text(x) for x in v)
+        return f"[{inner}]" if isinstance(v, list) else f"({inner}{',' if len(v) == 1 else ''})"
+    return repr(v)
+
+
+def shown(v: Any) -> str:
+    """A value read from a file, as an error may show it: numbers and booleans as they are; text, tables and
+    arrays by their kind and size only (a file's text is never quoted back to whoever named the file)."""
+    if isinstance(v, (np.bool_, np.integer, np.floating)):
+        v = v.item()
+    if v is None or isinstance(v, (Described, bool, int, float)):
+        return value_text(v)
+    if isinstance(v, str):
+        return f"a string of {len(v)} characters"
+    if isinstance(v, dict):
+        return f"a table of {len(v)} keys"
+    if isinstance(v, (list, tuple)):
+        if len(v) <= 5 and all(isinstance(x, (bool, int, float)) for x in v):
+            return value_text(v)
+        return f"an array of {len(v)} values"
+    return f"a {type(v).__name__} value"
+
+
 class ProblemError(ValueError):
     """A bad input: names the field, the allowed range and the value it got."""
 
@@ -33,7 +68,11 @@ class ProblemError(ValueError):
         self.field = field_name
         self.allowed = allowed
         self.got = got
-        super().__init__(message or f"{field_name}: must be {allowed}, got {got!r}")
+        super().__init__(message or f"{field_name}: must be {allowed}, got {value_text(got)}")
+
+    def redacted(self) -> str:
+        """The message with the value described by `shown` (for a value read from a file)."""
+        return f"{self.field}: must be {self.allowed}, got {shown(self.got)}"
 
 
 class UnknownKey(ProblemError):
@@ -47,7 +86,14 @@ class UnknownKey(ProblemError):
             prefix = key.rsplit(".", 1)[0] + "." if "." in key else ""
             near = [k[len(prefix):] for k in known if k.startswith(prefix)] or known
             hint = f" (known: {', '.join(near)})"
+        self.what, self.hint = what, hint
         super().__init__(key, f"a known {what}", key, f"{key}: unknown {what}{hint}")
+
+    def redacted(self) -> str:
+        """Without the key itself (a file's key is its text); its table and the closest known key are the schema's."""
+        table = self.field.rsplit(".", 1)[0] if "." in self.field else ""
+        known = table in TABLES or stage_number(table + ".x") is not None
+        return f"unknown {self.what}" + (f" in [{table.split('.')[0]}]" if known else "") + self.hint
 
 
 @dataclass(frozen=True)
@@ -78,8 +124,10 @@ class Spec:
             return "true or false"
         if self.kind == "choice":
             return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.kind in ("str", "path"):
+        if self.kind == "str":
             return "a string"
+        if self.kind == "path":
+            return "a file path (a string without NUL characters)"
         kind = "an integer" if self.kind == "int" else "a finite number"
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
@@ -114,12 +162,16 @@ class Spec:
                 raise ProblemError(self.key, "a non-empty string", v)
             return v
         if self.kind in ("str", "path"):
-            if not isinstance(v, str):
+            # A NUL cannot be in a file name (the OS call would raise ValueError).
+            if not isinstance(v, str) or (self.kind == "path" and "\x00" in v):
                 raise ProblemError(self.key, self.range_text(), v)
             return v
         if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
             raise ProblemError(self.key, self.range_text(), v)
-        x = float(v)
+        try:
+            x = float(v)
+        except OverflowError:   # an integer beyond any float: out of every range
+            raise ProblemError(self.key, self.range_text(), v) from None
         if not math.isfinite(x):
             raise ProblemError(self.key, self.range_text(), v)
         if self.zero_is_none and x == 0.0:
@@ -168,6 +220,7 @@ CONTROL_SETS = ("absolute", "program_offset")
 PAPER_COSTS = ("absolute", "signed", "chord")
 DYNAMICS = ("planar", "rotating")
 PASSES = ("ascending", "descending")
+MIN_TOLERANCE = 1e-9     # the smallest terminal tolerance (a fraction of V_f; deg)
 
 #: Every field, in the order the GUI and --help show them.
 SPECS: tuple[Spec, ...] = (
@@ -181,8 +234,9 @@ SPECS: tuple[Spec, ...] = (
     _f("stage.N.propellant_mass", STAGE, "propellant_mass", "kg", 0, 1e7, "propellant mass", lo_open=True, step=10.0),
     _f("stage.N.inert_mass", STAGE, "inert_mass", "kg", 0, 1e7, "inert mass", "dropped at the stage's burnout",
        step=10.0),
-    _f("stage.N.vacuum_thrust", STAGE, "vacuum_thrust", "N", 0, 1e8, "vacuum thrust", "T = T_vac - A_e p(h)",
-       lo_open=True, step=1000.0),
+    # From 1 N: a thrust near 0 gives a mass flow of 0 and a burn of infinite length.
+    _f("stage.N.vacuum_thrust", STAGE, "vacuum_thrust", "N", 1, 1e8, "vacuum thrust", "T = T_vac - A_e p(h)",
+       step=1000.0),
     _f("stage.N.vacuum_isp", STAGE, "vacuum_isp", "s", 0, 1000, "vacuum Isp", "mass flow T_vac / (Isp g0), constant",
        lo_open=True, step=0.5),
     _f("stage.N.nozzle_exit_area", STAGE, "nozzle_exit_area", "m^2", 0, 100, "nozzle exit area", step=0.01),
@@ -214,7 +268,8 @@ SPECS: tuple[Spec, ...] = (
        "rotating model: launch into the orbit's ascending (northbound) or descending (southbound) pass"),
     # [constants]
     _f("constants.R0", "mission", "R0", "m", 1e3, 1e8, "Earth radius", step=1.0),
-    _f("constants.g0", "mission", "g0", "m/s^2", 0, 100, "standard gravity", "mu = g0 R0^2", lo_open=True, step=0.001),
+    # From 1e-3 m/s^2: a g0 near 0 gives an orbital speed V_f near 0, which every relative error divides by.
+    _f("constants.g0", "mission", "g0", "m/s^2", 1e-3, 100, "standard gravity", "mu = g0 R0^2", step=0.001),
     _f("constants.omega_E", "mission", "omega_e", "rad/s", 0, 1e-2, "Earth rotation rate",
        "sets only the initial speed in the planar model; the Earth's spin in the rotating model", step=1e-7),
     # [model]
@@ -268,10 +323,13 @@ SPECS: tuple[Spec, ...] = (
        "angle-of-attack bins a (gamma, V) bin splits into, so labels of different attitude survive", slider=False),
     _i("dynamic.gamma_bins", "dynamic", "gamma_bins", 1, 10_000_000, "gamma bins", "flight-path-angle bins a layer",
        slider=False),
-    _f("dynamic.speed_bin", "dynamic", "speed_bin", "m/s", 0, 10000, "speed bin",
+    # From 1e-6 m/s (bins that part every flight: tests/test_dynamic.py): the speed bins of any V_f in range stay
+    # countable in an int64, also times the 3-D model's gamma bins.
+    _f("dynamic.speed_bin", "dynamic", "speed_bin", "m/s", 1e-6, 10000, "speed bin",
        "width of a label's speed bin; auto: 0.58 % of the orbital speed V_f (45 m/s for 250 km)",
-       lo_open=True, step=1.0, slider=False, optional=AUTO),
-    _f("dynamic.dt_max", "dynamic", "dt_max", "s", 1e-3, 100, "RK4 step, atmosphere",
+       step=1.0, slider=False, optional=AUTO),
+    # At most 50 s: the 3-D arcs' batch and replay integrators part at a 100 s step in the atmosphere.
+    _f("dynamic.dt_max", "dynamic", "dt_max", "s", 1e-3, 50, "RK4 step, atmosphere",
        "largest arc integration step below dynamic.high_altitude", step=0.05, slider=False),
     _f("dynamic.dt_max_high", "dynamic", "dt_max_high", "s", 1e-3, 100, "RK4 step, high",
        "largest arc integration step above dynamic.high_altitude (smooth, drag-free flight)", step=0.25, slider=False),
@@ -282,17 +340,19 @@ SPECS: tuple[Spec, ...] = (
     _i("dynamic.refine_arcs", "dynamic", "refine_arcs", 0, 10000, "refined arcs",
        "if no top label meets the tolerances, refine the last arcs' alpha (0: off)"),
     _i("dynamic.polish_knots", "dynamic", "polish_knots", 0, 1000, "margin polish knots",
-       "after an optimal solve, correct the whole ascent's alpha smoothly (this many hat functions in time) for the "
-       "largest margin ending exactly on the orbit (0: off)"),
+       "after an optimal solve, correct the whole ascent's alpha smoothly (this many hat functions in time, then "
+       "finer stages) for the largest margin ending exactly on the orbit; also tried from the closest labels when none "
+       "meets the tolerances (0: off)"),
     # [options]
     _c("options.mode", "options", "mode", (), "arc model", "dynamic: flyable arcs (ours); paper: the method as published",
        registry="modes"),
     _b("options.enforce_trim", "options", "enforce_trim", "enforce trim", "paper mode: also require |alpha_trim| <= alpha_max"),
-    _f("options.speed_tolerance", "options", "speed_tolerance", "-", 0, 1, "speed tolerance",
-       "|V - V_f| / V_f at the goal; 0 or off: no filter", lo_open=True, step=0.0005, slider=True, optional=OFF,
+    # Tolerances from 1e-9: the errors are measured in tolerance units, which a tolerance near 0 makes infinite.
+    _f("options.speed_tolerance", "options", "speed_tolerance", "-", MIN_TOLERANCE, 1, "speed tolerance",
+       "|V - V_f| / V_f at the goal; 0 or off: no filter", step=0.0005, slider=True, optional=OFF,
        zero_is_none=True),
-    _f("options.gamma_tolerance", "options", "gamma_tolerance", "deg", 0, 180, "flight-path tolerance",
-       "|gamma - gamma_f| at the goal; 0 or off: no filter", scale=DEG, lo_open=True, step=0.05, slider=True,
+    _f("options.gamma_tolerance", "options", "gamma_tolerance", "deg", MIN_TOLERANCE, 180, "flight-path tolerance",
+       "|gamma - gamma_f| at the goal; 0 or off: no filter", scale=DEG, step=0.05, slider=True,
        optional=OFF, zero_is_none=True),
     _b("options.resimulate", "options", "resimulate", "re-simulate", "re-fly the result with solve_ivp"),
     _c("options.paper_cost", "options", "paper_cost", PAPER_COSTS, "paper cost",

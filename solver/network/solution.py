@@ -7,19 +7,37 @@ import json
 import math
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..model.files import FileError, parse_json, read_text
 from ..model.problem import Problem
+from ..model.schema import ProblemError
 from ..model.trajectory import ROTATING_EXTRA_COLUMNS, ROTATING_EXTRA_UNITS, TRAJECTORY_COLUMNS, UNITS
 
 #: Every column a file may carry (a planar trajectory has the first ones only) and its unit.
 FILE_COLUMNS = TRAJECTORY_COLUMNS + ROTATING_EXTRA_COLUMNS
 FILE_UNITS = {**UNITS, **ROTATING_EXTRA_UNITS}
 
-STATUSES = ("optimal", "unreachable", "tolerance_not_met", "infeasible", "cancelled")
+STATUSES = ("optimal", "unreachable", "undecided", "tolerance_not_met", "infeasible", "cancelled")
+SOLUTION_JSON = "a solution .json file written by Solution.save"
+SOLUTION_NPZ = "a solution .npz file written by Solution.save"
+#: What reading a document that is not a solution raises: described, never quoted (files.py).
+NOT_A_SOLUTION = (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError)
+
+
+def _not_a_solution(path, expected: str, err: Exception) -> FileError:
+    """A FileError for a readable file whose content is not a solution's (what is wrong, not what it holds)."""
+    if isinstance(err, FileError):
+        return err
+    if isinstance(err, ProblemError):
+        return FileError(path, expected, f"a problem that is not valid ({err.redacted()})")
+    if isinstance(err, KeyError) and err.args and isinstance(err.args[0], str) and err.args[0].isidentifier():
+        return FileError(path, expected, f"a document without its {err.args[0]!r} entry")   # one of our keys
+    return FileError(path, expected, "a document whose fields are not a solution's")
 
 
 def write_atomically(path: str | Path, write, fsync: bool = False) -> Path:
@@ -98,6 +116,9 @@ class Solution:
     #: while its margin polish is pending (solve(..., polish=False)): the path's label rows ("states") and the
     #: launch azimuth flown (rad, rotating; else None); not written to files
     pending_polish: dict | None = None
+    #: a non-optimal solve's next-closest top labels' trajectories (after the reported one, closest first): the
+    #: certification's seeds; not written to files
+    seeds: tuple = ()
 
     @property
     def reached(self) -> np.ndarray:
@@ -145,19 +166,41 @@ class Solution:
                         verdict=meta.get("verdict") or {}, **arrays)
 
     @staticmethod
+    def load(path: str | Path) -> "Solution":
+        """A saved solution, .npz or .json by the file's suffix (from_npz, from_json)."""
+        return Solution.from_npz(path) if Path(path).suffix.lower() == ".npz" else Solution.from_json(path)
+
+    @staticmethod
     def from_json(path: str | Path) -> "Solution":
-        d = json.loads(Path(path).read_text())
-        traj = {k: np.array([math.nan if x is None else x for x in v], float) for k, v in d["trajectory"].items()}
-        return Solution._from_meta(d, traj, path=np.asarray(d.get("path", []), np.int64))
+        """A solution from its .json; a file that is not one is a FileError naming the file (and the line of a
+        JSON error), never quoting it."""
+        d = parse_json(read_text(path, SOLUTION_JSON), path, SOLUTION_JSON)
+        try:
+            traj = {k: np.array([math.nan if x is None else x for x in v], float) for k, v in d["trajectory"].items()}
+            return Solution._from_meta(d, traj, path=np.asarray(d.get("path", []), np.int64))
+        except NOT_A_SOLUTION as e:
+            raise _not_a_solution(path, SOLUTION_JSON, e) from None
 
     @staticmethod
     def from_npz(path: str | Path) -> "Solution":
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            traj = {k[5:]: z[k] for k in z.files if k.startswith("traj_")}
-            flight = {k[6:]: z[k] for k in z.files if k.startswith("resim_")}
-            sol = Solution._from_meta(meta, traj, labels=z["labels"], parent=z["parent"], positions=z["positions"],
-                                      path=z["path"])
+        """A solution from its .npz (no pickles are loaded); a file that is not one is a FileError."""
+        try:
+            z = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise FileError(path, SOLUTION_NPZ, "no such file") from None
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+            raise FileError(path, SOLUTION_NPZ, "a file that is not a NumPy .npz archive") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):   # a bare .npy array
+            raise FileError(path, SOLUTION_NPZ, "a single array, not an .npz archive")
+        try:
+            with z:
+                meta = parse_json(str(z["meta"]), f"{path} (its meta array)", "the solution's JSON summary")
+                traj = {k[5:]: z[k] for k in z.files if k.startswith("traj_")}
+                flight = {k[6:]: z[k] for k in z.files if k.startswith("resim_")}
+                sol = Solution._from_meta(meta, traj, labels=z["labels"], parent=z["parent"],
+                                          positions=z["positions"], path=z["path"])
+        except (*NOT_A_SOLUTION, OSError, EOFError, zipfile.BadZipFile) as e:
+            raise _not_a_solution(path, SOLUTION_NPZ, e) from None
         if flight:
             sol.resim["flight"] = flight
         return sol
@@ -171,6 +214,31 @@ def _polish_row(s: dict) -> list[tuple[str, str]]:
     if info.get("status"):
         return [("margin polish", str(info["status"]))]
     return []
+
+
+def _certificate_rows(s: dict) -> list[tuple[str, str]]:
+    """The certification's rows (solver.certify): whether the answer is certified, the collocation's margin and
+    status, and the network's share of it; none when it was not asked for."""
+    c = s.get("certificate")
+    if not c:
+        return []
+    col, share = c.get("collocation_margin_kg"), c.get("network_share")
+    status = c.get("status", "")
+    if status == "pending":
+        return [("certified", "pending (collocation from the network's path)")]
+    if status == "not run":
+        return [("certified", f"not run: {c.get('reason', '')}")]
+    rows = [("certified", {"certified": "yes: the collocation from the network's path confirms it",
+                           "improved": "yes: the collocation's flight, better than the network's",
+                           "found": "yes: the collocation's flight (the network found none)"}.get(
+        status, f"no ({status})")),
+        ("answer from", str(s.get("source", "network")))]
+    if col is not None:
+        rows.append(("collocation margin", f"{col:.1f} kg ({c.get('collocation_status', '')})"
+                     + (f"; the network's {100 * share:.1f} % of it" if share is not None else "")))
+    elif c.get("collocation_status"):
+        rows.append(("collocation", str(c["collocation_status"])))
+    return rows
 
 
 def summary_rows(sol: Solution) -> list[tuple[str, str]]:
@@ -202,6 +270,7 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
         ("final mass", f(s.get("final_mass_kg"), ".1f") + " kg"),
         ("stage-2 propellant left", f(s.get("stage2_propellant_left_kg"), ".1f") + " kg"),
         *_polish_row(s),
+        *_certificate_rows(s),
         ("V error (V - V_f)", f(s.get("dV_m_s"), ".1f") + " m/s (" + f(100 * s.get("dV_rel", math.nan), ".3f") + " %)"),
         ("gamma error", f(s.get("dgamma_deg"), ".3f") + " deg"),
         ("max q", f(s.get("max_q_pa", math.nan) / 1e3, ".2f") + " kPa"),

@@ -8,11 +8,10 @@ import time
 import numpy as np
 
 from ..model.problem import Problem
-from ..model.schema import ProblemError
 from ..model.simulate import resimulate
 from ..model.trajectory import build_trajectory, terminal_figures
 from .envelope import envelope
-from .layout import COUNTER_NAMES
+from .layout import COUNTER_NAMES, S_M
 from .modes import ArcModel, mode_of
 from .solution import Solution
 from .verdict import settle
@@ -21,19 +20,17 @@ from .sweep import (backtrack, best_in_highest_layer, closest_labels, run_sweep,
 
 
 REFINE_STARTS = 8   # top labels, closest to the target first, whose paths the terminal refinement may start from
+REACH_STARTS = 3    # top labels, closest first, whose paths the whole-ascent correction (ArcModel.reach) may start from
+POLISH_RESTARTS = 3  # other top labels, closest first, the margin polish starts from when the goal's path gives nothing
+SEED_PATHS = 2      # other top labels' paths a non-optimal Solution carries (Solution.seeds)
 REFINE_REACH = 10.0  # gamma tolerances: other top labels farther off in gamma are not refined (a speed error the
                      # last burning arcs fix easily: near burnout the vehicle gains some 100 m/s a second)
 
 
 def make_model(problem: Problem) -> ArcModel:
     """The arc model of the problem's mode and model.dynamics (an unknown mode, or dynamics the mode's arcs
-    cannot fly, e.g. a rotating-Earth problem in the paper mode, is a ProblemError)."""
-    cls = mode_of(problem)
-    if problem.model.dynamics not in cls.dynamics:   # the paper mode stays planar
-        raise ProblemError("model.dynamics", " or ".join(map(repr, cls.dynamics)), problem.model.dynamics,
-                           f"model.dynamics: the {cls.name} mode flies {' or '.join(map(repr, cls.dynamics))} "
-                           f"arcs only so far, got {problem.model.dynamics!r}")
-    return cls(problem)
+    cannot fly, e.g. a rotating-Earth problem in the paper mode, is a ProblemError: mode_of)."""
+    return mode_of(problem)(problem)
 
 
 def resimulate_solution(sol: Solution) -> Solution:
@@ -86,6 +83,16 @@ def _flown(model: ArcModel, problem: Problem, wp: dict) -> tuple[dict, dict]:
     if hasattr(model, "figures"):
         summary.update(model.figures(traj))
     return traj, summary
+
+
+def _seed_paths(model: ArcModel, layers: list, j: int, idx: int) -> tuple:
+    """The trajectories of layer j's SEED_PATHS labels closest to the target after label idx (a non-optimal
+    answer's other candidates, for the certification's collocation)."""
+    if not model.diagnosable:
+        return ()
+    mi, opt = model.problem.mission, model.problem.options
+    near = [k for k in closest_labels(layers[j], mi.v_f, mi.gamma_f, opt, SEED_PATHS + 1) if k != idx][:SEED_PATHS]
+    return tuple(_flown(model, model.problem, model.waypoints(backtrack(layers, j, k)[0]))[0] for k in near)
 
 
 def _polish_text(info: dict) -> str:
@@ -144,7 +151,7 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
             status = "tolerance_not_met"
             msg = "no top-layer label is within the terminal tolerances; the closest one is reported"
     states, ids = backtrack(layers, j, idx)
-    refined = None
+    refined = reached = None
     if status == "tolerance_not_met":
         # The closest label's path may be saturated where it would have to change: try the next ones too.
         # The goal label always; other labels far off in gamma are not: the last arcs cannot turn that far.
@@ -164,18 +171,46 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
             which = "its" if idx == goal else f"the {_ordinal(near.index(idx) + 1)} closest top label's"
             msg = (f"the network's closest top label missed the terminal tolerances; refining the commanded alpha "
                    f"of {which} last {info['arcs']} arcs (largest change {info['max_change_deg']:.2f} deg) met them")
+        else:
+            # The last arcs cannot turn far enough: a correction of the whole ascent's alpha, from the closest labels.
+            for k in starts[:REACH_STARTS]:
+                cand = backtrack(layers, j, k) if k != goal else (states, ids)
+                reached = model.reach(cand[0])
+                if reached is not None:
+                    idx, ids = k, cand[1]
+                    break
+            if reached is not None:
+                status = "optimal"
+                which = "its" if idx == goal else f"the {_ordinal(near.index(idx) + 1)} closest top label's"
+                msg = (f"the network's closest top label missed the terminal tolerances; a smooth correction of the "
+                       f"whole ascent's alpha from {which} path (largest change {reached[1]['max_change_deg']:.2f} deg) "
+                       f"reached the orbit")
     if status == "optimal" and hasattr(model, "trim"):   # rotating Earth: the launch azimuth trimmed to the inclination
         states, trim = model.trim(states)
         if trim.get("azimuth_trim_deg"):
             msg += (f"; launch azimuth trimmed by {trim['azimuth_trim_deg']:+.3f} deg (inclination error "
                     f"{trim['initial_error_deg']:+.3f} -> {trim['final_error_deg']:+.4f} deg)")
-    pending = status == "optimal" and not polish and model.polishes(problem)
-    polished = model.polish(states) if status == "optimal" and polish else None
-    if polished is not None:
+    # A reached path is the polish's flight already (the same search, from a path off the tolerances).
+    pending = status == "optimal" and not polish and model.polishes(problem) and reached is None
+    polished = reached if reached is not None else model.polish(states) if status == "optimal" and polish else None
+    restart = polish and polished is None and reached is None and not hasattr(model, "trim")   # planar: no azimuth
+    if restart and status == "optimal" and j == n - 1:
+        # The polish found no earlier end near this path: it starts again from the next closest top labels' paths,
+        # and the best flight that beats the path's own margin is kept.
+        m_path = states[-1, S_M]
+        for k in [k for k in closest_labels(layers[j], mi.v_f, mi.gamma_f, opt, POLISH_RESTARTS + 1) if k != idx]:
+            again = model.polish(backtrack(layers, j, k)[0])
+            if again is not None and again[0]["m"][-1] > m_path and (polished is None or
+                                                                      again[0]["m"][-1] > polished[0]["m"][-1]):
+                polished, idx, ids = again, k, backtrack(layers, j, k)[1]
+        if polished is not None:
+            msg += f"; the margin polish started from the top label {idx}'s path (the goal's gave nothing)"
+    if polished is not None and reached is None:
         msg += _polish_text(polished[1])
     traj, summary = _flown(model, problem, polished[0] if polished is not None else model.waypoints(states))
     if status == "tolerance_not_met":
         msg += f" (V off by {100 * summary['dV_rel']:.2f} %, gamma off by {summary['dgamma_deg']:.2f} deg)"
+    seeds = _seed_paths(model, layers, j, idx) if status in ("tolerance_not_met", "infeasible") else ()
     if not opt.resimulate:
         resim = {"status": "off"}
     else:
@@ -193,11 +228,13 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
                    labels_reached=int(np.isfinite(labels).sum()), layers_done=len(layers), goal_layer=j,
                    goal_label=idx, counters=cnt, goal_cost=float(layers[j].p[idx]),
                    refined=refined is not None, refinement=refined[1] if refined is not None else {},
+                   reached=reached is not None,
                    polished=polished is not None,
                    polish=polished[1] if polished is not None else ({"status": "pending"} if pending else {}))
     sol = Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
                    labels=labels, parent=parent, positions=pos, path=ids, verdict=evidence,
-                   pending_polish=dict(states=states, azimuth=getattr(model, "azimuth", None)) if pending else None)
+                   pending_polish=dict(states=states, azimuth=getattr(model, "azimuth", None)) if pending else None,
+                   seeds=seeds)
     if verdict and model.diagnosable and status in ("tolerance_not_met", "infeasible"):
         sol = settle(problem, sol, lambda p: solve(p, verdict=False, polish=polish), type(model))
         sol.summary.update(total_time_s=time.perf_counter() - t0, verdict_time_s=time.perf_counter() - t0 - t_total)

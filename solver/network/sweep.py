@@ -101,10 +101,13 @@ def select_goal(model, layer: Layer, v_f: float, gamma_f: float, tol_v: float | 
     if ok.any():
         key = np.where(ok, model.goal_key(layer, ok), np.inf)
         return int(np.argmin(key)), True
-    # No label within the tolerances: report the closest one, measured in tolerance units.
+    # No label within the tolerances: report the closest one, measured in tolerance units. A tolerance near 0 puts
+    # every error at inf units: the order is then the errors' own, and only reached labels are ranked.
     uv, ug = _in_tolerances(ev, eg, tol_v, tol_g)
     dist = np.maximum(np.abs(uv), np.abs(ug))
-    return int(np.argmin(np.where(reached, dist, np.inf))), False
+    if not np.isfinite(dist[reached]).any():
+        dist = np.maximum(np.abs(ev), np.abs(eg))
+    return int(np.flatnonzero(reached)[np.argmin(dist[reached])]), False
 
 
 def _in_tolerances(ev, eg, tol_v, tol_g):

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Iterator
 
 from ..model.problem import Problem, ProblemError, build_problem
-from ..network.solve import solve
+from ..certify import solve
 from .spec import Sample, StudyError, StudySpec, load_spec
 from .store import TASK_FAILED, ResultStore
 
@@ -63,6 +63,8 @@ def solution_row(sol) -> dict:
                 flight_time_s=s.get("flight_time_s"), dV_rel=s.get("dV_rel"), dgamma_deg=s.get("dgamma_deg"),
                 max_q_pa=s.get("max_q_pa"), max_q_alpha=s.get("max_q_alpha"),
                 max_pitch_rate_deg_s=s.get("max_pitch_rate_deg_s"), refined=bool(s.get("refined", False)),
+                source=s.get("source"), certificate=(s.get("certificate") or {}).get("status"),
+                collocation_margin_kg=(s.get("certificate") or {}).get("collocation_margin_kg"),
                 envelope_inside=env.get("inside"), speed_gap_m_s=env.get("speed_gap_m_s"),
                 gamma_gap_deg=env.get("gamma_gap_deg"), binding=v.get("binding"), resim_status=r.get("status"),
                 resim_final_dh_m=r.get("final_dh_m"), resim_final_dV_m_s=r.get("final_dV_m_s"),
@@ -96,7 +98,7 @@ def run_sample(base: Problem, sample: Sample, verdict: bool, run_id: str) -> dic
     try:
         if str(sample.id) in os.environ.get(RAISE_ENV, "").split(","):
             raise RuntimeError(f"injected failure of sample {sample.id} ({RAISE_ENV})")
-        row.update(solution_row(solve(prob, verdict=verdict)))
+        row.update(solution_row(solve(prob, verdict=verdict, certify=verdict)))
     except Exception as e:   # any failure of one solve is that sample's result, never the study's end
         row.update(status="error", message=_short(f"{type(e).__name__}: {e}"))
     return _stamp(row, run_id, t0)
@@ -121,7 +123,7 @@ def warm(base: Problem) -> float:
     t0 = time.perf_counter()
     _set_threads()
     try:
-        solve(build_problem(WARM_GRID, base=base), verdict=False)
+        solve(build_problem(WARM_GRID, base=base), verdict=False, certify=False)
     except Exception:   # the study's own samples report any real problem
         pass
     return time.perf_counter() - t0

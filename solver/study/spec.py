@@ -24,7 +24,7 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +32,9 @@ from typing import Any
 import numpy as np
 
 from ..model import schema
+from ..model.files import FileError, parse_toml, read_text, toml_line, where as file_where
 from ..model.problem import Problem, ProblemError, build_problem, flat_values, load_problem
+from ..model.schema import shown
 from ..model.resources import ASSETS, DEFAULT_VEHICLE
 
 DISTRIBUTIONS = ("normal", "uniform")
@@ -45,7 +47,12 @@ MAX_BATCH = 100_000
 
 
 class StudyError(ValueError):
-    """A bad study spec or output folder: the message names the field, what it must be and what it got."""
+    """A bad study spec or output folder: the message names the field, what it must be and what it got (a
+    number as it is, text by its length: a spec's text is never quoted). `where` locates it in the spec."""
+
+    def __init__(self, message: str, where: str | None = None):
+        super().__init__(message)
+        self.where = where
 
 
 @dataclass(frozen=True)
@@ -94,7 +101,7 @@ class StudySpec:
     disperse: tuple[Disperse, ...]
     overrides: dict = field(default_factory=dict)
     batch_size: int | None = None       #: samples per task; None: sized to about 10 s
-    verdict: bool = True                #: settle a missed goal (finer grid or `unreachable`), as `solve` does
+    verdict: bool = True                #: settle a missed goal and certify the answer by collocation, as `solve` does
     base: Problem | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -160,24 +167,25 @@ class StudySpec:
 # Parsing
 
 def _fail(where: str, message: str):
-    raise StudyError(f"{where}: {message}")
+    raise StudyError(f"{where}: {message}", where)
 
 
 def _unknown(where: str, key: str, known) -> StudyError:
-    close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.6)
+    """An unknown key, named by the closest known one (the key itself is the spec's text)."""
+    close = difflib.get_close_matches(str(key), list(known), n=1, cutoff=0.6)
     hint = f" (did you mean {close[0]!r}?)" if close else f" (known: {', '.join(known)})"
-    return StudyError(f"{where}: unknown key {key!r}{hint}")
+    return StudyError(f"{where}: unknown key{hint}", f"{where} {key}")
 
 
 def _schema_key(where: str, key: Any) -> schema.Spec:
     if not isinstance(key, str) or not key:
-        _fail(where, f"must be a dotted key of the vehicle file such as 'vehicle.upper_mass', got {key!r}")
+        _fail(where, f"must be a dotted key of the vehicle file such as 'vehicle.upper_mass', got {shown(key)}")
     try:
         return schema.spec(key)
     except schema.UnknownKey as e:
         close = difflib.get_close_matches(key, schema.all_keys(), n=1, cutoff=0.6)
-        hint = f" (did you mean {close[0]!r}?)" if close else f" ({e})"
-        raise StudyError(f"{where}: unknown key {key!r}{hint}") from None
+        text = f"unknown key (did you mean {close[0]!r}?)" if close else e.redacted()
+        raise StudyError(f"{where}: {text}", where) from None
 
 
 def _number(where: str, v: Any, lo: float | None = None, lo_open: bool = False, integer: bool = False):
@@ -189,7 +197,7 @@ def _number(where: str, v: Any, lo: float | None = None, lo_open: bool = False, 
     if not ok:
         kind = "an integer" if integer else "a finite number"
         rng = "" if lo is None else f" {'>' if lo_open else '>='} {lo:g}"
-        _fail(where, f"must be {kind}{rng}, got {v!r}")
+        _fail(where, f"must be {kind}{rng}, got {shown(v)}")
     return int(v) if integer else float(v)
 
 
@@ -237,22 +245,22 @@ def parse_spec(doc: dict, path: Path | None = None, batch_size: int | None = Non
     where = path.name if path is not None else "spec"
     name = study.get("name", path.stem if path is not None else "study")
     if not isinstance(name, str) or not name:
-        _fail("[study] name", f"must be a non-empty string, got {name!r}")
+        _fail("[study] name", f"must be a non-empty string, got {shown(name)}")
     spec_dir = path.parent if path is not None else None
     if "vehicle" in study:
         v = study["vehicle"]
         if not isinstance(v, str) or not v:
-            _fail("[study] vehicle", f"must be the path of a vehicle TOML file, got {v!r}")
+            _fail("[study] vehicle", f"must be the path of a vehicle TOML file, got {shown(v)}")
         vehicle = resolve_file(v, spec_dir)
         if vehicle is None:
-            _fail("[study] vehicle", f"no such file {v!r} (looked in the working folder"
+            _fail("[study] vehicle", f"no such file (looked in the working folder"
                   + (f", {spec_dir}" if spec_dir is not None else "") + " and the packaged assets)")
     else:
         vehicle = DEFAULT_VEHICLE
     seed = _number("[study] seed", study.get("seed", 0), lo=0, integer=True)
     verdict = study.get("verdict", True)
     if not isinstance(verdict, bool):
-        _fail("[study] verdict", f"must be true or false, got {verdict!r}")
+        _fail("[study] verdict", f"must be true or false, got {shown(verdict)}")
     bs = study.get("batch_size")
     if batch_size is not None:
         bs = batch_size
@@ -263,20 +271,23 @@ def parse_spec(doc: dict, path: Path | None = None, batch_size: int | None = Non
 
     overrides = study.get("overrides", {})
     if not isinstance(overrides, dict):
-        _fail("[study] overrides", f"must be a table of vehicle-file keys and values, got {overrides!r}")
+        _fail("[study] overrides", f"must be a table of vehicle-file keys and values, got {shown(overrides)}")
     overrides = _flatten(overrides)
     for k, v in overrides.items():
-        s = _schema_key(f"[study] overrides: {k}", k)
+        s = _schema_key("[study] overrides", k)
         try:
             s.check(v, choices=() if s.registry else None)
-        except ProblemError as e:
-            _fail("[study] overrides", str(e))
+        except ProblemError as e:   # names the key: a known one by now
+            _fail("[study] overrides", e.redacted())
     try:
         base = load_problem(vehicle)
+    except ProblemError as e:   # names the vehicle file and its line
+        raise StudyError(f"[study] vehicle: {e}", "[study] vehicle") from None
+    try:
         if overrides:
             base = build_problem(overrides, base=base, relative_to=spec_dir)
     except ProblemError as e:
-        raise StudyError(f"[study] vehicle {vehicle}: {e}") from None
+        raise StudyError(f"[study] overrides: {e.redacted()}", "[study] overrides") from None
 
     vary = _parse_vary(doc.get("vary", []))
     disperse = _parse_disperse(doc.get("disperse", []))
@@ -327,16 +338,16 @@ def _parse_vary(raw: Any) -> tuple[Vary, ...]:
         seen.add(s.key)
         values = e.get("values")
         if not isinstance(values, list) or not values:
-            _fail(f"{where} values", f"must be a non-empty list of values for {s.key}, got {values!r}")
+            _fail(f"{where} values", f"must be a non-empty list of values for {s.key}, got {shown(values)}")
         checked = []
         for j, v in enumerate(values):
             try:
                 s.check(v, choices=() if s.registry else None)
             except ProblemError as err:
-                _fail(f"{where} values[{j}]", str(err))
+                _fail(f"{where} values[{j}]", err.redacted())
             checked.append(s.check(v, choices=() if s.registry else None))
         if len(set(map(repr, checked))) != len(checked):
-            _fail(f"{where} values", f"repeat a value: {values!r}")
+            _fail(f"{where} values", f"repeat a value: {shown(values)}")
         out.append(Vary(s.key, tuple(checked)))
     return tuple(out)
 
@@ -360,7 +371,7 @@ def _parse_disperse(raw: Any) -> tuple[Disperse, ...]:
         seen.add(s.key)
         dist = e.get("distribution", "normal")
         if dist not in DISTRIBUTIONS:
-            _fail(f"{where} distribution", f"must be one of {', '.join(map(repr, DISTRIBUTIONS))}, got {dist!r}")
+            _fail(f"{where} distribution", f"must be one of {', '.join(map(repr, DISTRIBUTIONS))}, got {shown(dist)}")
         rel_name, abs_name = SPREADS[dist]
         other = [k for k in e if k in allowed[2:] and k not in (rel_name, abs_name)]
         if other:
@@ -375,13 +386,35 @@ def _parse_disperse(raw: Any) -> tuple[Disperse, ...]:
     return tuple(out)
 
 
+_WHERE = re.compile(r"^\[\[?(\w+)\]\]?(?: (\d+))?(?: ([A-Za-z_]\w*))?")
+
+
+def spec_line(text: str, where: str | None) -> int | None:
+    """The spec's line of a StudyError's `where` ("[[vary]] 2 values[0]" -> the values line of the 2nd [[vary]])."""
+    m = _WHERE.match(where or "")
+    if m is None:
+        return None
+    parts = [g for g in m.groups() if g]
+    while parts:
+        line = toml_line(text, ".".join(parts))
+        if line is not None:
+            return line
+        parts.pop()
+    return None
+
+
 def load_spec(path: str | Path, batch_size: int | None = None) -> StudySpec:
-    """Read and check a study spec TOML file (resolved as `resolve_file` does); StudyError names a bad field."""
+    """Read and check a study spec TOML file (resolved as `resolve_file` does); a StudyError names the file,
+    the line and the field, and never quotes the file's text."""
     p = resolve_file(str(path), None)
     if p is None:
         raise StudyError(f"study spec: no such file {str(path)!r}")
     try:
-        doc = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise StudyError(f"study spec {p}: not valid TOML: {e}") from None
-    return parse_spec(doc, p, batch_size=batch_size)
+        text = read_text(p, "a study spec TOML file")
+        doc = parse_toml(text, p, "a study spec TOML file (valid TOML)")
+    except FileError as e:
+        raise StudyError(str(e)) from None
+    try:
+        return parse_spec(doc, p, batch_size=batch_size)
+    except StudyError as e:
+        raise StudyError(f"{e} ({file_where(p, spec_line(text, e.where))})", e.where) from None

@@ -22,6 +22,7 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
 from ..model import schema
+from ..model.files import FileError, decode, parse_json, read_text
 from ..network.solution import atomic_write, jsonable, write_atomically
 from .spec import StudyError, StudySpec
 
@@ -44,6 +45,9 @@ RESULT_COLUMNS: tuple[tuple[str, pa.DataType], ...] = (
     ("max_q_alpha", pa.float64()),
     ("max_pitch_rate_deg_s", pa.float64()),
     ("refined", pa.bool_()),
+    ("source", pa.string()),                     # whose flight the answer is: "network" or "collocation"
+    ("certificate", pa.string()),                # solver.certify's verdict on it ("certified", "improved", ...)
+    ("collocation_margin_kg", pa.float64()),     # the certifying collocation's margin
     ("envelope_inside", pa.bool_()),
     ("speed_gap_m_s", pa.float64()),
     ("gamma_gap_deg", pa.float64()),
@@ -106,14 +110,10 @@ class ResultStore:
             raise StudyError(f"--out {self.out}: holds the results of a study already ({PARQUET}); --resume "
                              f"continues it, or choose another folder")
         if has:
-            try:
-                meta = json.loads(meta_path.read_text())
-            except (OSError, ValueError):
-                meta = {}
-            if meta.get("fingerprint") != fp:
-                raise StudyError(f"--resume: the results in {self.out} are of another study (fingerprint "
-                                 f"{meta.get('fingerprint')!r}, this spec's {fp!r}: the vehicle, overrides, "
-                                 f"[[vary]], [[disperse]], seed or samples differ); choose another --out")
+            if read_meta(meta_path).get("fingerprint") != fp:
+                raise StudyError(f"--resume: the results in {self.out} are of another study (their fingerprint is not "
+                                 f"this spec's {fp!r}: the vehicle, overrides, [[vary]], [[disperse]], seed or samples "
+                                 f"differ); choose another --out")
             self._read()
         self.out.mkdir(parents=True, exist_ok=True)
         for stale in self.out.glob(".results.*.tmp"):   # a rewrite cut off by a kill
@@ -131,8 +131,9 @@ class ResultStore:
     def _read(self) -> None:
         try:
             rows = finished_rows(self.out)
-        except (OSError, pa.ArrowException) as e:
-            raise StudyError(f"--resume: cannot read {self.out / PARQUET}: {e}") from None
+        except (OSError, pa.ArrowException) as e:   # names the file, not its bytes
+            raise StudyError(f"--resume: cannot read {self.out / PARQUET} ({type(e).__name__}); it is not a "
+                             f"results table this program wrote") from None
         # a task that failed (not its sample) runs again
         self.rows = {i: r for i, r in rows.items()
                      if not (r.get("status") == "error" and str(r.get("message") or "").startswith(TASK_FAILED))}
@@ -172,20 +173,42 @@ class ResultStore:
         return table
 
 
+def read_meta(path: Path) -> dict:
+    """study.json's object; {} when it is missing or not one (a resume then refuses the folder as another study's)."""
+    try:
+        meta = parse_json(read_text(path, "a study's study.json"), path, "a study's study.json")
+    except FileError:
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
+def _sample_id(row, where: str) -> int:
+    """A result row's sample id; a row without one is a StudyError naming where it is (not what it holds)."""
+    sid = row.get("sample_id") if isinstance(row, dict) else None
+    if not isinstance(sid, int) or isinstance(sid, bool) or sid < 0:
+        raise StudyError(f"{where}: must be a result row with a sample_id (an integer >= 0), got "
+                         f"{'a row without one' if isinstance(row, dict) else 'no row'}; the folder was not written "
+                         f"by this program, or was damaged")
+    return sid
+
+
 def finished_rows(out_dir: str | Path) -> dict[int, dict]:
     """{sample id: row} of every finished sample in a study folder: the parquet's rows and the journal's."""
     out, rows = Path(out_dir), {}
     if (out / PARQUET).exists():
-        for r in pq.read_table(out / PARQUET).to_pylist():
-            rows[int(r["sample_id"])] = r
-    if (out / JOURNAL).exists():
-        for line in (out / JOURNAL).read_text().splitlines():
-            try:
-                batch = json.loads(line)
-            except ValueError:      # the last line, cut off by a kill
+        for i, r in enumerate(pq.read_table(out / PARQUET).to_pylist(), 1):
+            rows[_sample_id(r, f"{out / PARQUET}, row {i}")] = r
+    journal = out / JOURNAL
+    if journal.exists():
+        for i, line in enumerate(journal.read_bytes().split(b"\n"), 1):
+            if not line.strip():
                 continue
-            for r in batch:
-                rows[int(r["sample_id"])] = r
+            try:
+                batch = parse_json(decode(line, journal, "a journal line"), journal, "a journal line")
+            except FileError:      # a line cut off by a kill: its samples run again
+                continue
+            for r in batch if isinstance(batch, list) else [batch]:
+                rows[_sample_id(r, f"{journal}, line {i}")] = r
     return rows
 
 

@@ -30,6 +30,8 @@ class ArcModel(abc.ABC):
     interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves
     #: label state columns (solver.network.layout) kept in Solution.positions: where each label is
     position_columns: ClassVar[tuple[int, ...]] = (S_R, S_BETA)
+    #: the dotted keys that size the network (a request over the budget is told to lower them)
+    size_fields: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, problem: Problem):
         self.problem = problem
@@ -60,9 +62,34 @@ class ArcModel(abc.ABC):
         return None
 
     @classmethod
-    def estimate_arcs(cls, problem: Problem) -> int | None:
-        """Arcs a solve will evaluate, if known before it runs."""
-        return None
+    @abc.abstractmethod
+    def estimate_arcs(cls, problem: Problem) -> int:
+        """Arcs the sweep evaluates, at most, known before it runs (no sweep: solver.network.budget)."""
+
+    @classmethod
+    def arc_work(cls, problem: Problem) -> float:
+        """One arc's cost in paper-mode arcs, the budget's unit (solver.network.budget)."""
+        return 1.0
+
+    @classmethod
+    @abc.abstractmethod
+    def kept_labels(cls, problem: Problem) -> int:
+        """Labels the solve keeps, at most (each holds a state row and its entries in the label field)."""
+
+    @classmethod
+    def refine_arcs(cls, problem: Problem) -> int:
+        """Arcs one terminal refinement flies at most (0: the mode has none)."""
+        return 0
+
+    @classmethod
+    def polish_arcs(cls, problem: Problem) -> int:
+        """Arcs the margin polish flies at most (0: the mode has none)."""
+        return 0
+
+    @classmethod
+    def layer_arcs(cls, problem: Problem) -> int:
+        """Arcs of the widest layer whose candidate rows are held at once (0: none are)."""
+        return 0
 
     @classmethod
     def describe(cls, problem: Problem) -> str:
@@ -119,4 +146,9 @@ class ArcModel(abc.ABC):
 
     def polish(self, states: np.ndarray, stop=None):
         """A margin polish of an optimal path: (waypoints, info) or None (none here). stop() True ends it early."""
+        return None
+
+    def reach(self, states: np.ndarray):
+        """A whole-ascent correction of a path that missed the tolerances onto the orbit: (waypoints, info) or
+        None (none here)."""
         return None

@@ -17,13 +17,15 @@ from ...model.constants import MAX_ARC_STEPS
 from ...model.params import P_HOLD_END, P_M_BURNOUT2, P_T1, P_T2
 from ...model.physics import fast_atmosphere
 from ...model.problem import Problem
+from ...model.schema import spec
 from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUNED_CLIMB, C_PRUNED_DV, C_PRUNED_QALPHA,
                       C_PRUNED_STALL, S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_M, S_QALPHA, S_R, S_T, S_THETA,
                       S_V)
 from ..sweep import Layer
 from .base import ArcModel
 from .batched import Evaluations
-from .polish import POLISH_TAIL_POINTS, best_commands, hat_basis, polish_info
+from .polish import (POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS, POLISH_RESTORE_EVALUATIONS, POLISH_TAIL_POINTS,
+                     arc_basis, best_commands, finer_stage, hat_basis, polish_info)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
                               END_GAMMA, END_M, END_R, END_STATUS, END_T, END_V, N_END, REC_BETA, REC_GAMMA, REC_M,
@@ -41,6 +43,25 @@ REFINE_GOOD_ENOUGH = 0.5      # stop refining once both terminal errors are with
 # a sixth of the whole 3-D ascent (at 1e-3 the residual curves within the step and the fits stalled).
 REFINE_FD_STEP = 1e-4
 REFINE_FD_STEP_3D = 1e-6
+# An arc's cost in paper-mode arcs per RK4 step (solver.network.budget's unit), measured on one thread: a planar
+# arc ~1 us a step with its binning (5-9 paper arcs of ~0.12 us), a 3-D arc 19-35 (modes/rotating.py).
+STEP_WORK = 10.0
+
+# The margin polish's later stages (polish.finer_stage, trust-constr), each from the one before: (this many times the
+# first stage's knots, spaced evenly in "arcs", denser over the pitch-over, or in "time"). Measured on random draws
+# (bench/family.py --random): the first stage alone kept 92-98 % of the collocation optimum's margin, with these
+# two 99.4-99.8 % (docs/MODES.md, "The margin polish").
+POLISH_FINER_STAGES = ((2, "arcs"), (3, "time"))
+
+
+def in_range(key: str, value, fallback):
+    """value held to field key's range (SI = the field's unit here); fallback where scaling crossed an open end."""
+    s = spec(key)
+    if s.hi is not None:
+        value = min(value, s.hi if s.kind == "float" else int(s.hi))
+    if s.lo is not None and (value < s.lo or (s.lo_open and value <= s.lo)):
+        return fallback if fallback is not None and fallback > s.lo else s.lo
+    return value
 
 
 def control_set(problem: Problem) -> np.ndarray:
@@ -107,6 +128,62 @@ class DynamicModel(ArcModel):
     # (polish_solution), so the polish's 0.1-0.3 s do not delay the first result.
     interactive = {"dynamic": dict(layers=50, gamma_bins=96, n_controls=11, dt_max=0.75, dt_max_high=4.0,
                                    polish_knots=8)}
+    size_fields = ("dynamic.layers", "dynamic.n_controls", "dynamic.max_labels")
+    step_work: float = STEP_WORK        #: paper-mode arcs one RK4 step of an arc costs
+
+    @classmethod
+    def layer_labels(cls, problem: Problem):
+        """Labels of layers 0, 1, ... at most: one at the launch, then n_controls times more up to max_labels."""
+        d = problem.dynamic
+        labels = 1
+        for _ in range(d.layers):
+            yield labels
+            labels = min(d.max_labels, labels * d.n_controls)
+
+    @classmethod
+    def estimate_arcs(cls, problem: Problem) -> int:
+        """Every label of a layer flies every control to the next one."""
+        return sum(problem.dynamic.n_controls * n for n in list(cls.layer_labels(problem))[:-1])
+
+    @classmethod
+    def kept_labels(cls, problem: Problem) -> int:
+        return sum(cls.layer_labels(problem))
+
+    @classmethod
+    def layer_arcs(cls, problem: Problem) -> int:
+        """A layer's arcs are flown together (DynamicModel.step's cand rows)."""
+        return problem.dynamic.n_controls * max(list(cls.layer_labels(problem))[:-1] or [0])
+
+    @classmethod
+    def arc_work(cls, problem: Problem) -> float:
+        """step_work x the RK4 steps of an arc, about: the powered flight t2 spread over the layers at the
+        smaller step (plus the landing's step; at most MAX_ARC_STEPS)."""
+        d = problem.dynamic
+        steps = problem.vehicle.t2 / max(d.layers - 1, 1) / min(d.dt_max, d.dt_max_high)
+        return cls.step_work * (1.0 + min(steps, float(MAX_ARC_STEPS)))
+
+    @classmethod
+    def refine_arcs(cls, problem: Problem) -> int:
+        """Arcs one terminal refinement flies at most: each of its fits flies the refined arcs' finite differences
+        and itself, every path to the top layer."""
+        d = problem.dynamic
+        n = min(d.refine_arcs, d.layers - 1)
+        return REFINE_MAX_EVALUATIONS * (n + 1) * (d.layers - 1) if n > 0 else 0
+
+    @classmethod
+    def polish_stages(cls, knots: int) -> list[tuple[int, int]]:
+        """(iterations, knots) of the margin polish's stages, at most (the first's restoring steps included)."""
+        return [(POLISH_MAX_ITERATIONS + POLISH_RESTORE_EVALUATIONS, knots),
+                *((POLISH_FINE_ITERATIONS, factor * knots) for factor, _ in POLISH_FINER_STAGES)]
+
+    @classmethod
+    def polish_arcs(cls, problem: Problem) -> int:
+        """Arcs the margin polish flies at most: an iteration flies a path a knot (its finite differences) and its
+        own, every path all the layers' arcs."""
+        d = problem.dynamic
+        if d.polish_knots <= 0:
+            return 0
+        return sum(it * (k + 1) for it, k in cls.polish_stages(d.polish_knots)) * (d.layers - 1)
 
     @classmethod
     def describe(cls, problem: Problem) -> str:
@@ -120,10 +197,12 @@ class DynamicModel(ArcModel):
         so alpha = 0 stays one) and label cap; a coarser grid stops at COARSEST (or the grid's own size)."""
         d = problem.dynamic
         floor = lambda n, least, f: max(min(n, least), int(round(n * f)))
-        return problem.replace(dynamic=dict(
+        scaled = dict(
             layers=floor(d.layers, COARSEST["layers"], layers), gamma_bins=floor(d.gamma_bins, COARSEST["gamma_bins"], bins),
             n_controls=floor(d.n_controls, COARSEST["n_controls"], controls) | 1, speed_bin=problem.speed_bin * speed,
-            max_labels=floor(d.max_labels, COARSEST["max_labels"], labels)))
+            max_labels=floor(d.max_labels, COARSEST["max_labels"], labels))
+        # A grid at the top of a field's range is scaled to its end: the rescaled problem must be one too.
+        return problem.replace(dynamic={k: in_range(f"dynamic.{k}", v, getattr(d, k)) for k, v in scaled.items()})
 
     @classmethod
     def evidence(cls, problem: Problem) -> Problem:
@@ -241,15 +320,15 @@ class DynamicModel(ArcModel):
         n_g = max(1, int(self.n_gamma / widen))
         width = self.speed_bin * widen
         n_v = int(math.ceil(self.speed_range / width))
-        bins = gamma_bins(g, n_g) * n_v + np.minimum((V / width).astype(np.int64), n_v - 1)
+        parts = [gamma_bins(g, n_g), np.minimum((V / width).astype(np.int64), n_v - 1)]
         if d.alpha_bins > 1:
             span = self.problem.constraints.alpha_max
             a = np.clip((cand[arcs, S_THETA] - g + span) / (2 * span), 0.0, 1.0)
-            bins = bins * d.alpha_bins + np.minimum((a * d.alpha_bins).astype(np.int64), d.alpha_bins - 1)
-        order = np.lexsort((arcs, key[arcs], bins))
-        b = bins[order]
-        first = np.ones(b.size, bool)
-        first[1:] = b[1:] != b[:-1]
+            parts.append(np.minimum((a * d.alpha_bins).astype(np.int64), d.alpha_bins - 1))
+        # Sorted by the (gamma, V[, alpha]) bin indices themselves: fine bins would overflow one combined index.
+        order = np.lexsort((arcs, key[arcs], *parts[::-1]))
+        first = np.ones(order.size, bool)
+        first[1:] = np.any([b[order][1:] != b[order][:-1] for b in parts], axis=0)
         won = arcs[order[first]]
         if n_g == 1 and n_v == 1 and won.size > d.max_labels:   # one bin left: keep the smallest keys
             won = np.sort(won[np.argsort(key[won], kind="stable")[:d.max_labels]])
@@ -339,13 +418,19 @@ class DynamicModel(ArcModel):
                     evaluations=int(fit.nfev), path_flights=int(evals))
         return out, info
 
-    def polish(self, states: np.ndarray, stop=None):
+    def reach(self, states: np.ndarray):
+        """The margin polish's search from a path that missed the tolerances (DynamicModel.polish, reach=True)."""
+        return DynamicModel.polish(self, states, reach=True) if self.polishes(self.problem) else None
+
+    def polish(self, states: np.ndarray, stop=None, reach: bool = False):
         """Margin polish of an optimal path (solver.network.modes.polish): the largest stage-2 propellant margin,
         ending exactly on the orbit.
 
         The top layer is met tangentially (gamma_f = 0 at h_f), where the arrival time is ill-conditioned in the
         commands. So the polished flight ends instead at the speed event V = V_f: the arcs land on layers
         1..n-2 as before and the last command is flown in time until V = V_f (kernels_dynamic.fly_to_speed).
+        reach: the path misses the tolerances (a top label next to the target): any flight that ends on the
+        orbit before stage-2 burnout is acceptable, not only one that gains on the path.
         Returns (waypoints, info) or None (off, nothing gained, or no acceptable end found).
         """
         mi = self.problem.mission
@@ -363,15 +448,21 @@ class DynamicModel(ArcModel):
             return out
 
         base = states[1:, S_ALPHA].copy()
+        t_ref = self.P[P_T2] if reach else states[-1, S_T]
         found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                              self.problem.tolerances[1], states[-1, S_T], stop=stop)
+                              self.problem.tolerances[1], t_ref, stop=stop)
         if found is None:
             return None
+        for factor, spacing in POLISH_FINER_STAGES:
+            fine = (arc_basis if spacing == "arcs" else hat_basis)(states[:-1, S_T], self.P[P_HOLD_END],
+                                                                   factor * basis.shape[1])
+            found = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
+                                self.problem.tolerances[1], POLISH_FINE_ITERATIONS, None, stop)[:3]
         cmd, fit, flights = found
         rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
         status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)
         gain = end[3] - states[-1, S_M]
-        if status != ARC_LANDED or gain <= 0.0 or not 0 < n_tail <= rec.shape[0]:
+        if status != ARC_LANDED or (gain <= 0.0 and not reach) or not 0 < n_tail <= rec.shape[0]:
             return None
         # The layers' part replayed as any path (its label rows flown again), then the last segment.
         rows = [states[0]]

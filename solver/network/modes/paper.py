@@ -22,6 +22,7 @@ class PaperModel(ArcModel):
     layers_field = "n"
     flown = "alpha"   # re-simulation holds alpha exactly as the network used it
     interactive = {"grid": dict(m=600, n=60, K=60)}
+    size_fields = ("grid.m", "grid.n", "grid.K")
 
     def __init__(self, problem: Problem):
         super().__init__(problem)
@@ -82,6 +83,11 @@ class PaperModel(ArcModel):
         g = problem.grid
         K = min(g.K, g.m)
         return (g.n - 1) * (K * g.m - K * (K - 1) // 2)
+
+    @classmethod
+    def kept_labels(cls, problem: Problem) -> int:
+        """One label per node: m x n."""
+        return problem.grid.m * problem.grid.n
 
     @classmethod
     def describe(cls, problem: Problem) -> str:

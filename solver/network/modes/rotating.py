@@ -37,7 +37,8 @@ from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR
                                RR_THETA, RR_Y, decode, encode, fly_arc_rot, fly_to_speed_rot, path_ends_rot,
                                path_starts_rot, speed_ends_from_rot,
                                plane_gamma, relative_motion, rotating_arcs)
-from .polish import (POLISH_FD_STEP_3D, POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS_3D, POLISH_TAIL_POINTS, arc_basis, best_commands, finer_stage, hat_basis,
+from .polish import (POLISH_FD_STEP_3D, POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS_3D, POLISH_RESTORE_EVALUATIONS,
+                     POLISH_TAIL_POINTS, arc_basis, best_commands, finer_stage, hat_basis,
                      live_commands, polish_info)
 
 #: How labels are binned (measured: docs/MODES.md): "plane" by (gamma_b, V inertial), gamma_b the in-plane
@@ -87,6 +88,12 @@ class RotatingModel(DynamicModel):
     # end unchanged to 0.01 m/s and 2.5 m); the explorer polishes after showing the network's path.
     interactive = {"dynamic": dict(layers=30, gamma_bins=64, n_controls=7, max_labels=150, dt_max=1.0, dt_max_high=4.0,
                                    high_altitude=80e3, polish_knots=8)}
+    step_work = 40.0   # paper-mode arcs a 3-DOF RK4 step costs (measured 19-35 on one thread: solver.network.budget)
+
+    @classmethod
+    def polish_stages(cls, knots: int) -> list[tuple[int, int]]:
+        return [(POLISH_MAX_ITERATIONS_3D + POLISH_RESTORE_EVALUATIONS, knots),
+                (POLISH_FINE_ITERATIONS, POLISH_FINE_FACTOR_3D * knots)]
 
     @classmethod
     def describe(cls, problem: Problem) -> str:
@@ -254,6 +261,10 @@ class RotatingModel(DynamicModel):
         path_ends_rot(float(t0), np.ascontiguousarray(y0, dtype=float), float(th0), np.ascontiguousarray(commands, dtype=float),
                       radii, v_target, self.P, *self.arc_tables, out)
         return out
+
+    def reach(self, states: np.ndarray):
+        """No whole-ascent correction over the rotating Earth yet (the planar one flies planar arcs)."""
+        return None
 
     def polish(self, states: np.ndarray, stop=None):
         """The margin polish (solver.network.modes.polish) with the 3-DOF arcs: the commands after the vertical rise

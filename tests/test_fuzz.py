@@ -244,8 +244,8 @@ def saved_logging():
 # ------------------------------------------------------------------ the GUI: every schema input, through its callbacks
 
 GUI_CHANGES = int(os.environ.get("FUZZ_GUI_CHANGES", 500))
-CHANGES_PER_BURST = 10      # changes in quick succession, then the server must settle
-PAUSE_P = 0.3               # the chance of a pause after a change (its solve finishes)
+CHANGES_PER_BURST = 20      # changes in quick succession, then the server must settle
+PAUSE_P = 0.1               # the chance of a pause after a change (its solve finishes)
 SOCKET_P = 0.3              # the chance a change comes over the websocket (viser's handler, its thread pool)
 ANSWER_S = 10.0             # s: a change sent over the websocket is answered within this
 GUI_SEED = int(os.environ.get("FUZZ_SEED", 20250101))
@@ -257,7 +257,9 @@ START = ["--mode", "paper", "--grid.m", "120", "--grid.n", "20", "--grid.K", "20
          "--dynamic.n_controls", "5", "--dynamic.max_labels", "40", "--dynamic.gamma_bins", "32",
          "--dynamic.polish_knots", "3", "--dynamic.refine_arcs", "3"]
 JUNK = ["/etc/passwd", "", "nope", "../../etc/shadow", "\x00", "a" * 300]
-BURST_STARTS = [("paper", "planar"), ("dynamic", "planar"), ("dynamic", "rotating")]
+#: A burst's (mode, dynamics): the paper grid twice as often (its solves are the quick ones; a planar dynamic
+#: result is also certified by collocation, in the background).
+BURST_STARTS = [("paper", "planar"), ("paper", "planar"), ("dynamic", "planar"), ("dynamic", "rotating")]
 
 
 class Errors(logging.Handler):
@@ -378,12 +380,17 @@ def test_random_gui_changes_never_raise_hang_or_go_unanswered(fuzz_app, capfd):
         return f"last changes {recent[-5:]}; the problem solved differs from the start in {diff}"
 
     slowest = [0.0, ""]
+    settled: dict[str, float] = {}   # s spent settling, by the last request's mode and dynamics
 
     def check_settled():
         t0 = time.monotonic()
         assert app.wait_idle(SETTLE_S), f"the server did not settle within {SETTLE_S} s; {state()}"
-        if time.monotonic() - t0 > slowest[0]:
-            slowest[:] = time.monotonic() - t0, state()
+        dt = time.monotonic() - t0
+        prob = app.last_requested
+        kind = "none" if prob is None else f"{prob.options.mode}/{prob.model.dynamics}"
+        settled[kind] = settled.get(kind, 0.0) + dt
+        if dt > slowest[0]:
+            slowest[:] = dt, state()
         assert not errors.records, "\n".join([logging.Formatter().format(r) for r in errors.records] + [state()])
         status = app.panels.status.content
         assert not status.startswith("**error**"), f"{status}\n{state()}"
@@ -427,5 +434,5 @@ def test_random_gui_changes_never_raise_hang_or_go_unanswered(fuzz_app, capfd):
         client.close()
         for lg in loggers:
             lg.removeHandler(errors)
-    print(counts, f"slowest settle {slowest[0]:.1f} s: {slowest[1]}")
+    print(counts, {k: round(v, 1) for k, v in settled.items()}, f"slowest settle {slowest[0]:.1f} s: {slowest[1]}")
     assert counts["solving"] and counts["invalid"] and counts["refused"], counts

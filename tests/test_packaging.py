@@ -16,6 +16,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tomllib
 import venv
 import zipfile
@@ -128,6 +129,12 @@ def installed(tmp_path_factory):
     site = Path(_run([py, "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], cwd=root).stdout.strip())
     assert (site / "solver" / "__init__.py").is_file(), f"the wheel did not install into {site}"
     (site / "sitecustomize.py").write_text(SITECUSTOMIZE.format(pkgs=set(PACKAGES)))
+    # The dependencies come from the environment running the tests (a virtual environment of its own, whose
+    # packages the base interpreter's "system site" lacks): its site-packages as a plain path, after the wheel's,
+    # so its .pth files (the checkout's editable install among them) are not run.
+    here = sysconfig.get_path("purelib")
+    if Path(here).resolve() != site.resolve():
+        (site / "zz_test_environment.pth").write_text(here + "\n")
     return env_dir, site, wheel, src
 
 

@@ -210,8 +210,8 @@ def test_an_inclination_the_site_cannot_reach_directly_is_refused(tmp_path):
     assert str(e.value) == msg and e.value.field == "final.inclination"
     text = (VEHICLES_DIR / "rotating_example.toml").read_text().replace("inclination = 50.0", "inclination = 20.0")
     (tmp_path / "v.toml").write_text(text)
-    with pytest.raises(ProblemError, match="^" + msg.replace("[", r"\[").replace("]", r"\]") + "$"):
-        load_problem(tmp_path / "v.toml")
+    with pytest.raises(ProblemError, match="^" + msg.replace("[", r"\[").replace("]", r"\]") + r" \(.*v\.toml, line \d+\)$"):
+        load_problem(tmp_path / "v.toml")   # from a file: the same, with the file and the line
     with pytest.raises(ProblemError, match=r"reaches inclinations in \[35.0, 145.0\] deg, got 150"):
         rotating_problem(150.0)
     with pytest.raises(ProblemError, match=r"site at 35.0 deg S"):

@@ -68,10 +68,15 @@ class ProblemError(ValueError):
         self.field = field_name
         self.allowed = allowed
         self.got = got
+        self.explained = message is not None   #: a message of the solver's own, not the template
         super().__init__(message or f"{field_name}: must be {allowed}, got {value_text(got)}")
 
     def redacted(self) -> str:
-        """The message with the value described by `shown` (for a value read from a file)."""
+        """The message with the value described by `shown` (for a value read from a file). A message of the solver's
+        own about a number (it explains the range, e.g. the inclinations a launch site reaches) is kept: a number
+        quotes no line of a file."""
+        if self.explained and isinstance(self.got, (int, float)) and not isinstance(self.got, bool):
+            return str(self)
         return f"{self.field}: must be {self.allowed}, got {shown(self.got)}"
 
 

@@ -86,7 +86,8 @@ def test_cli_refuses_the_4000_cubed_paper_grid_without_yes(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.splitlines() == [
         "estimate: about 3.2e10 arcs",
-        "error: over the budget: about 3.2e10 arcs (budget 1e9, --max-arcs); lower grid.m, grid.n or grid.K, or pass --yes"]
+        "error: over the budget: about 3.2e10 arcs (budget 1e9, --max-arcs); lower grid.m, grid.n or grid.K, "
+        "or pass --yes"]
     assert not out.exists()
     assert main(["compare", *PAPER_4000_CUBED, "--out", str(out)]) == 2   # its network solve: refused the same
     assert "over the budget: about 3.2e10 arcs" in capsys.readouterr().err and not out.exists()

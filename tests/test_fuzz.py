@@ -244,8 +244,9 @@ def saved_logging():
 # ------------------------------------------------------------------ the GUI: every schema input, through its callbacks
 
 GUI_CHANGES = int(os.environ.get("FUZZ_GUI_CHANGES", 500))
-CHANGES_PER_BURST = 20      # changes in quick succession, then the server must settle
+CHANGES_PER_BURST = 10      # changes in quick succession, then the server must settle
 PAUSE_P = 0.1               # the chance of a pause after a change (its solve finishes)
+PUT_BACK_P = 0.8            # the chance an invalid value is put back at once
 SOCKET_P = 0.3              # the chance a change comes over the websocket (viser's handler, its thread pool)
 ANSWER_S = 10.0             # s: a change sent over the websocket is answered within this
 GUI_SEED = int(os.environ.get("FUZZ_SEED", 20250101))
@@ -257,9 +258,10 @@ START = ["--mode", "paper", "--grid.m", "120", "--grid.n", "20", "--grid.K", "20
          "--dynamic.n_controls", "5", "--dynamic.max_labels", "40", "--dynamic.gamma_bins", "32",
          "--dynamic.polish_knots", "3", "--dynamic.refine_arcs", "3"]
 JUNK = ["/etc/passwd", "", "nope", "../../etc/shadow", "\x00", "a" * 300]
-#: A burst's (mode, dynamics): the paper grid twice as often (its solves are the quick ones; a planar dynamic
-#: result is also certified by collocation, in the background).
-BURST_STARTS = [("paper", "planar"), ("paper", "planar"), ("dynamic", "planar"), ("dynamic", "rotating")]
+#: A burst's (mode, dynamics): the paper grid twice as often (its solves are the quick ones), the 3-D dynamic
+#: network; the planar dynamic one is reached by changes (each of its results is also certified by collocation,
+#: in the background: 326 s of a 392 s run that started a quarter of its bursts there).
+BURST_STARTS = [("paper", "planar"), ("paper", "planar"), ("dynamic", "rotating")]
 
 
 class Errors(logging.Handler):
@@ -381,6 +383,7 @@ def test_random_gui_changes_never_raise_hang_or_go_unanswered(fuzz_app, capfd):
 
     slowest = [0.0, ""]
     settled: dict[str, float] = {}   # s spent settling, by the last request's mode and dynamics
+    invalid_fields: dict[str, int] = {}   # refusals by the field they name
 
     def check_settled():
         t0 = time.monotonic()
@@ -423,8 +426,11 @@ def test_random_gui_changes_never_raise_hang_or_go_unanswered(fuzz_app, capfd):
                     recent.append((name, value, kind))
                     assert kind is not None, (name, value, app.answer, app.panels.status.content)
                     counts[kind] += 1
-                    # An invalid value is often put back (as a user would), so that later changes are solved.
-                    if kind != "invalid" or rng.random() < 0.5:
+                    if kind == "invalid":
+                        why = str(app.answer[1]).split(":")[0]
+                        invalid_fields[why] = invalid_fields.get(why, 0) + 1
+                    # An invalid value is mostly put back (as a user would), so that later changes are solved.
+                    if kind != "invalid" or rng.random() < 1.0 - PUT_BACK_P:
                         break
                 if rng.random() < PAUSE_P:       # a pause: this request's solve finishes
                     check_settled()
@@ -434,5 +440,6 @@ def test_random_gui_changes_never_raise_hang_or_go_unanswered(fuzz_app, capfd):
         client.close()
         for lg in loggers:
             lg.removeHandler(errors)
-    print(counts, {k: round(v, 1) for k, v in settled.items()}, f"slowest settle {slowest[0]:.1f} s: {slowest[1]}")
+    print(counts, "settling, s:", {k: round(v, 1) for k, v in settled.items()}, "most invalid:",
+          sorted(invalid_fields.items(), key=lambda kv: -kv[1])[:8], f"slowest settle {slowest[0]:.1f} s: {slowest[1]}")
     assert counts["solving"] and counts["invalid"] and counts["refused"], counts

@@ -35,7 +35,8 @@ class FileError(ProblemError):
 
     def __init__(self, path, expected: str, got: str, line: int | None = None, column: int | None = None):
         self.path, self.line, self.column = str(path), line, column
-        super().__init__(str(path), expected, Described(got), f"{where(path, line, column)}: must be {expected}, got {got}")
+        super().__init__(str(path), expected, Described(got),
+                         f"{where(path, line, column)}: must be {expected}, got {got}")
 
     def redacted(self) -> str:
         return str(self)
@@ -43,7 +44,8 @@ class FileError(ProblemError):
 
 def where(path, line: int | None = None, column: int | None = None) -> str:
     """'path, line L, column C' (the parts that apply)."""
-    return f"{path}" + (f", line {line}" if line is not None else "") + (f", column {column}" if column is not None else "")
+    return (f"{path}" + (f", line {line}" if line is not None else "")
+            + (f", column {column}" if column is not None else ""))
 
 
 def line_at(data: bytes | str, offset: int) -> int:

@@ -542,8 +542,11 @@ def build_aero(axial_csv: Path, normal_csv: Path, span: float = AERO_ALPHA_SPAN,
     cl = cn * np.cos(alpha)[:, None] - ca[None, :] * np.sin(alpha)[:, None]
     cd = cn * np.sin(alpha)[:, None] + ca[None, :] * np.cos(alpha)[:, None]
     scaled = f" x {axial_scale:g}" if axial_scale != 1.0 else ""
-    return AeroTables(alpha=alpha, mach=mach, cl=cl, cd=cd,
-                      source=f"C_A: {Path(axial_csv).name}{scaled}; C_N_alpha: {Path(normal_csv).name}")
+    try:
+        return AeroTables(alpha=alpha, mach=mach, cl=cl, cd=cd,
+                          source=f"C_A: {Path(axial_csv).name}{scaled}; C_N_alpha: {Path(normal_csv).name}")
+    except ProblemError as e:   # a property of the two tables together: both files are named
+        raise ProblemError(e.field, e.allowed, e.got, f"{e} (built from {axial_csv} and {normal_csv})") from None
 
 
 def load_atmosphere(csv: Path) -> AtmosphereTable:

@@ -21,3 +21,19 @@ need_chromium() {
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
   fi
 }
+
+# test_setup PREFIX: what every test script needs first (Rerun analytics off, Debian's chromium), and a new
+# temporary folder in $venv for its environment, removed on exit unless KEEP_VENV=1.
+test_setup() {
+  export RERUN_ANALYTICS=0
+  need_chromium
+  venv=$(mktemp -d "${TMPDIR:-/tmp}/ascent-$1-XXXXXX")
+  if [ "${KEEP_VENV:-0}" = 1 ]; then echo "test environment: $venv/venv"; else trap 'rm -rf "$venv"' EXIT; fi
+}
+
+# print_versions PYTHON: the installed versions of the packages whose releases have mattered.
+print_versions() {
+  "$1" -m pip list --format=freeze 2>/dev/null \
+    | grep -iE '^(rerun-sdk|viser|numba|numpy|scipy|casadi|pymoo|dask|pyarrow|trimesh|matplotlib)==' | tr '\n' ' '
+  echo
+}

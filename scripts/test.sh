@@ -5,9 +5,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/_venv.sh
-export RERUN_ANALYTICS=0
-need_chromium
-venv=$(mktemp -d "${TMPDIR:-/tmp}/ascent-test-XXXXXX")
-[ "${KEEP_VENV:-0}" = 1 ] && echo "test environment: $venv/venv" || trap 'rm -rf "$venv"' EXIT
+test_setup test
 make_venv "$venv/venv" lock
 "$venv/venv/bin/python" -m pytest -q "$@"

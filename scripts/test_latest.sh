@@ -4,12 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/_venv.sh
-export RERUN_ANALYTICS=0
-need_chromium
-venv=$(mktemp -d "${TMPDIR:-/tmp}/ascent-latest-XXXXXX")
-trap 'rm -rf "$venv"' EXIT
+test_setup latest
 make_venv "$venv/venv" latest
-"$venv/venv/bin/python" -m pip list --format=freeze 2>/dev/null \
-  | grep -iE '^(rerun-sdk|viser|numba|numpy|scipy|casadi|pymoo|dask|pyarrow|trimesh|matplotlib)==' | tr '\n' ' '
-echo
+print_versions "$venv/venv/bin/python"
 "$venv/venv/bin/python" -m pytest -q "$@"

@@ -4,17 +4,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/_venv.sh
-export RERUN_ANALYTICS=0
-need_chromium
-venv=$(mktemp -d "${TMPDIR:-/tmp}/ascent-lowest-XXXXXX")
-trap 'rm -rf "$venv"' EXIT
+test_setup lowest
 "$PYTHON" -m venv "$venv/venv"
 "$venv/venv/bin/python" -m pip install -qq --disable-pip-version-check uv
 "$venv/venv/bin/uv" pip compile pyproject.toml --extra test --resolution lowest-direct --quiet -o "$venv/lowest.txt" \
   --python "$venv/venv/bin/python"
 "$venv/venv/bin/uv" pip install --quiet --python "$venv/venv/bin/python" -r "$venv/lowest.txt"
 "$venv/venv/bin/uv" pip install --quiet --python "$venv/venv/bin/python" --no-deps -e .
-"$venv/venv/bin/python" -m pip list --format=freeze 2>/dev/null \
-  | grep -iE '^(rerun-sdk|viser|numba|numpy|scipy|casadi|pymoo|dask|pyarrow|trimesh|matplotlib)==' | tr '\n' ' '
-echo
+print_versions "$venv/venv/bin/python"
 "$venv/venv/bin/python" -m pytest -q "$@"

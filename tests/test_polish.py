@@ -81,3 +81,51 @@ def test_a_pending_polish_done_later_is_the_inline_one(pair):
     assert np.array_equal(later.trajectory["t"], sol.trajectory["t"])
     assert later.resim["status"] == "ok" and later.resim["final_dV_m_s"] == pytest.approx(sol.resim["final_dV_m_s"], abs=1e-9)
     assert polish_solution(later) is later and polish_solution(plain) is plain
+
+
+def test_partial_flights_give_the_whole_flights_ends_exactly(monkeypatch):
+    """The polish's finite differences fly each perturbed row on from where it leaves the point's flight
+    (kernels_dynamic.path_starts, speed_ends_from): the ends must be those of the whole flights, bit for bit."""
+    from solver import default_problem
+    from solver.network.modes.kernels_dynamic import (ARC_LANDED, END_STATUS, N_END, path_ends, path_starts,
+                                                      speed_ends_from)
+    from solver.network.modes.polish import PartialFlights
+    from solver.network.layout import S_ALPHA, S_BETA, S_GAMMA, S_M, S_R, S_T, S_THETA, S_V
+    seen = {}
+    real = DynamicModel.polish
+
+    def spy(self, states, *a, **kw):
+        seen.setdefault("model", self), seen.setdefault("states", states.copy())
+        return real(self, states, *a, **kw)
+    monkeypatch.setattr(DynamicModel, "polish", spy)
+    solve(default_problem(options={"resimulate": False}))
+    model, states = seen["model"], seen["states"]
+    v_f = model.problem.mission.v_f
+    start = np.ascontiguousarray(states[0, [S_T, S_V, S_GAMMA, S_M, S_R, S_BETA, S_THETA]])
+    radii = np.ascontiguousarray(model.radii[1:])
+    c0 = np.ascontiguousarray(states[1:, S_ALPHA])
+
+    def every_end(C):
+        out = np.empty((C.shape[0], N_END))
+        path_ends(start, C, radii, v_f, model.P, *model.arc_tables, out)
+        return out
+
+    def starts(c):
+        at, end = np.empty((c.size, start.size)), np.empty(N_END)
+        return path_starts(start, c, radii, v_f, model.P, *model.arc_tables, at, end), at, end
+
+    def flown_from(at, first, C):
+        out = np.empty((C.shape[0], N_END))
+        speed_ends_from(at, first, C, radii, v_f, model.P, *model.arc_tables, out)
+        return out
+    partial = PartialFlights(every_end, starts, flown_from)
+    rng = np.random.default_rng(7)
+    first = rng.integers(0, c0.size, 40)
+    C = np.repeat(c0[None], first.size, axis=0)
+    for i, f in enumerate(first):   # rows that change c0 from arc f on (some past where the flight ends)
+        C[i, f:] += rng.normal(0.0, 0.02, c0.size - f)
+    C = np.clip(C, -model.problem.constraints.alpha_max, model.problem.constraints.alpha_max)
+    whole = every_end(C)
+    assert np.array_equal(partial.ends(c0[None]), every_end(c0[None]), equal_nan=True)
+    assert np.array_equal(partial.ends_from(c0, first, C), whole, equal_nan=True)
+    assert (whole[:, END_STATUS] == ARC_LANDED).sum() >= 10   # most rows arrive: the ends compared are flights

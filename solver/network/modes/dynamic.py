@@ -25,11 +25,12 @@ from ..sweep import Layer
 from .base import ArcModel
 from .batched import Evaluations
 from .polish import (POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS, POLISH_RESTORE_EVALUATIONS, POLISH_TAIL_POINTS,
-                     arc_basis, best_commands, finer_stage, hat_basis, polish_info)
+                     arc_basis, best_commands, finer_stage, hat_basis, PartialFlights, polish_info)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
                               END_GAMMA, END_M, END_R, END_STATUS, END_T, END_V, N_END, REC_BETA, REC_GAMMA, REC_M,
-                              REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs, fly_arc, fly_to_speed, path_ends)
+                              REC_R, REC_T, REC_THETA, REC_V, dynamic_arcs, fly_arc, fly_to_speed, path_ends,
+                              path_starts, speed_ends_from)
 SPEED_RANGE_PER_V_F = 1.6   # speed bins cover 0 .. this times the orbital speed V_f
 COARSEN_STEP = 1.5          # a crowded layer's bins widen by this factor at a time
 # A grid coarser than this tells little about reachability (the verdict's second grid stops here).
@@ -442,22 +443,34 @@ class DynamicModel(ArcModel):
         radii = np.ascontiguousarray(self.radii[1:])
         no_rec = np.zeros((0, N_REC))
 
-        def ends(C):
+        def every_end(C):
             out = np.empty((C.shape[0], N_END))
             path_ends(start, C, radii, mi.v_f, self.P, *self.arc_tables, out)
             return out
 
+        def starts(c0):
+            at, end = np.empty((c0.size, start.size)), np.empty(N_END)
+            return path_starts(start, c0, radii, mi.v_f, self.P, *self.arc_tables, at, end), at, end
+
+        def flown_from(at, first, C):
+            out = np.empty((C.shape[0], N_END))
+            speed_ends_from(at, first, C, radii, mi.v_f, self.P, *self.arc_tables, out)
+            return out
+
+        # The finite differences fly on from where a knot's change begins (the same flights, fewer arcs).
+        partial = PartialFlights(every_end, starts, flown_from)
+        ends, ends_from = partial.ends, partial.ends_from
         base = states[1:, S_ALPHA].copy()
         t_ref = self.P[P_T2] if reach else states[-1, S_T]
         found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                              self.problem.tolerances[1], t_ref, stop=stop)
+                              self.problem.tolerances[1], t_ref, ends_from=ends_from, stop=stop)
         if found is None:
             return None
         for factor, spacing in POLISH_FINER_STAGES:
             fine = (arc_basis if spacing == "arcs" else hat_basis)(states[:-1, S_T], self.P[P_HOLD_END],
                                                                    factor * basis.shape[1])
             found = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                                self.problem.tolerances[1], POLISH_FINE_ITERATIONS, None, stop)[:3]
+                                self.problem.tolerances[1], POLISH_FINE_ITERATIONS, ends_from, stop)[:3]
         cmd, fit, flights = found
         rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
         status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)

@@ -337,6 +337,56 @@ END_STATUS, END_T, END_V, END_GAMMA, END_R, END_M = range(6)
 N_END = 6
 
 
+@njit(**NUMBA_OPTS)
+def _end_row(status, s, row):
+    """A path_ends row (END_* columns) of a flight ending at state s: nan but the status when it did not land."""
+    ok = status == ARC_LANDED
+    row[END_STATUS] = status
+    row[END_T] = s[0] if ok else math.nan
+    row[END_V] = s[1] if ok else math.nan
+    row[END_GAMMA] = s[2] if ok else math.nan
+    row[END_R] = s[4] if ok else math.nan
+    row[END_M] = s[3] if ok else math.nan
+
+
+@njit(**NUMBA_OPTS)
+def path_starts(start, commands, radii, v_target, P, fa, aa, am, acl, acd, starts, end):
+    """fly_to_speed's flight of commands, keeping the state at the start of each arc k = 0..N-1 in starts (N, 7)
+    and its end in end (a path_ends row). Returns how many arcs it starts (fewer when an arc fails or reaches
+    v_target early). The same arithmetic as fly_to_speed."""
+    s = start.copy()
+    no_rec = np.zeros((0, N_REC))
+    n_arcs = commands.shape[0]
+    for k in range(n_arcs - 1):
+        starts[k, :] = s
+        res = fly_arc(s[0], s[1], s[2], s[3], s[4], s[5], s[6], commands[k], radii[k], P, fa, aa, am, acl, acd,
+                      no_rec)
+        if res[FA_STATUS] != ARC_LANDED:
+            _end_row(res[FA_STATUS], s, end)
+            return k + 1
+        s[0], s[1], s[2], s[3], s[4], s[5], s[6] = res[1], res[2], res[3], res[4], res[5], res[6], res[7]
+        if s[1] >= v_target:
+            _end_row(ARC_LANDED, s, end)
+            return k + 1
+    starts[n_arcs - 1, :] = s
+    status, s, _ = fly_to_speed(s, commands[n_arcs - 1:], radii[n_arcs - 1:], v_target, P, fa, aa, am, acl, acd,
+                                no_rec)
+    _end_row(status, s, end)
+    return n_arcs
+
+
+@njit(**PAR_OPTS)
+def speed_ends_from(starts, first, commands, radii, v_target, P, fa, aa, am, acl, acd, out):
+    """path_ends to the speed event for rows that share a flight's first arcs: row b is flown from the state at
+    the start of its arc first[b] (path_starts), commands[b, first[b]:]. The same arithmetic as flying it from
+    the start, with fewer arcs."""
+    no_rec = np.zeros((0, N_REC))
+    for b in prange(commands.shape[0]):
+        f = first[b]
+        status, s, _ = fly_to_speed(starts[f], commands[b, f:], radii[f:], v_target, P, fa, aa, am, acl, acd, no_rec)
+        _end_row(status, s, out[b])
+
+
 @njit(**PAR_OPTS)
 def path_ends(start, commands, radii, v_target, P, fa, aa, am, acl, acd, out):
     """The ends of many flights from one start, one a row of commands (B, N), in parallel: to radii[N-1] along
@@ -349,10 +399,4 @@ def path_ends(start, commands, radii, v_target, P, fa, aa, am, acl, acd, out):
             status, s, _ = fly_to_speed(start, commands[b], radii, v_target, P, fa, aa, am, acl, acd, no_rec)
         else:
             status, _, s, _ = fly_path(start, commands[b], radii, P, fa, aa, am, acl, acd)
-        out[b, END_STATUS] = status
-        ok = status == ARC_LANDED
-        out[b, END_T] = s[0] if ok else math.nan
-        out[b, END_V] = s[1] if ok else math.nan
-        out[b, END_GAMMA] = s[2] if ok else math.nan
-        out[b, END_R] = s[4] if ok else math.nan
-        out[b, END_M] = s[3] if ok else math.nan
+        _end_row(status, s, out[b])

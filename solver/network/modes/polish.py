@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from .batched import Evaluations
-from .kernels_dynamic import ARC_LANDED, END_GAMMA, END_R, END_STATUS, END_T
+from .kernels_dynamic import ARC_LANDED, END_GAMMA, END_R, END_STATUS, END_T, N_END
 
 POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs/MODES.md)
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
@@ -60,6 +60,47 @@ def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
     97.2 %, 00 and 02 gained 0.2 and 2.3 kg)."""
     lim = LIVE_FRACTION * alpha_max
     return np.clip(commands, -lim, lim)
+
+
+class PartialFlights:
+    """best_commands' ends and ends_from built from a model's kernels.
+
+    starts(c0) -> (arcs started, the states at their starts, c0's end row or None) of c0's flight;
+    flown_from(states, first, C) -> the ends (N_END columns) of C's rows flown from states[first[i]]. Rows that
+    change c0 only past where its flight ended or failed fly c0's flight. When starts gives the end row, a
+    single flight (the optimiser's value at a point) keeps its arcs' states, so the finite differences at that
+    point fly only the arcs after each knot's change, with no flight of the point itself again."""
+
+    MEMO = 4   # points whose arc states are kept
+
+    def __init__(self, ends: Callable, starts: Callable, flown_from: Callable):
+        self._ends, self._starts, self._flown_from = ends, starts, flown_from
+        self._memo: dict = {}
+
+    def _started(self, c0: np.ndarray):
+        key = c0.tobytes()
+        if key not in self._memo:
+            if len(self._memo) >= self.MEMO:
+                self._memo.pop(next(iter(self._memo)))
+            self._memo[key] = self._starts(c0)
+        return self._memo[key]
+
+    def ends(self, C: np.ndarray) -> np.ndarray:
+        if C.shape[0] == 1:
+            end = self._started(np.ascontiguousarray(C[0]))[2]
+            if end is not None:
+                return end[None].copy()
+        return self._ends(C)
+
+    def ends_from(self, c0: np.ndarray, first: np.ndarray, C: np.ndarray) -> np.ndarray:
+        started, states, _ = self._started(np.ascontiguousarray(c0))
+        out = np.empty((C.shape[0], N_END))
+        fly = first < started
+        if fly.any():
+            out[fly] = self._flown_from(states, first[fly].astype(np.int64), np.ascontiguousarray(C[fly]))
+        if not fly.all():
+            out[~fly] = self.ends(c0[None])[0]
+        return out
 
 
 def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callable, r_top: float,

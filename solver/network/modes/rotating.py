@@ -38,7 +38,7 @@ from .kernels_rotating import (ARC_BACKWARD, FR_ALPHA0, FR_QA_MAX, FR_STATUS, FR
                                path_starts_rot, speed_ends_from_rot,
                                plane_gamma, relative_motion, rotating_arcs)
 from .polish import (POLISH_FD_STEP_3D, POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS_3D, POLISH_RESTORE_EVALUATIONS,
-                     POLISH_TAIL_POINTS, arc_basis, best_commands, finer_stage, hat_basis,
+                     POLISH_TAIL_POINTS, arc_basis, best_commands, finer_stage, hat_basis, PartialFlights,
                      live_commands, polish_info)
 
 #: How labels are binned (measured: docs/MODES.md): "plane" by (gamma_b, V inertial), gamma_b the in-plane
@@ -284,20 +284,17 @@ class RotatingModel(DynamicModel):
         def ends(C):
             return self.path_ends(t0, y0, th0, C, radii, mi.v_f)
 
-        def ends_from(c0, first, C):   # the rows of C flown on from where they leave c0's flight
-            n = c0.size
-            ts, ys, ths = np.empty(n), np.empty((n, N_STATE)), np.empty(n)
-            started = path_starts_rot(t0, y0, th0, c0, radii, mi.v_f, self.P, *self.arc_tables, ts, ys, ths)
+        def starts(c0):
+            ts, ys, ths = np.empty(c0.size), np.empty((c0.size, N_STATE)), np.empty(c0.size)
+            return (path_starts_rot(t0, y0, th0, c0, radii, mi.v_f, self.P, *self.arc_tables, ts, ys, ths), (ts, ys, ths),
+                    None)
+
+        def flown_from(at, first, C):
             out = np.empty((C.shape[0], N_END))
-            fly = first < started   # the others fly c0's flight (it ended or failed before they change)
-            if fly.any():
-                sub = np.empty((int(fly.sum()), N_END))
-                speed_ends_from_rot(ts, ys, ths, first[fly].astype(np.int64), np.ascontiguousarray(C[fly]), radii,
-                                    mi.v_f, self.P, *self.arc_tables, sub)
-                out[fly] = sub
-            if not fly.all():
-                out[~fly] = ends(c0[None])[0]
+            speed_ends_from_rot(*at, first, C, radii, mi.v_f, self.P, *self.arc_tables, out)
             return out
+
+        ends_from = PartialFlights(ends, starts, flown_from).ends_from
 
         base = live_commands(states[1:, S_ALPHA], self.problem.constraints.alpha_max)
         found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,

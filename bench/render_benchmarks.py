@@ -26,6 +26,7 @@ RESULTS = BENCH / "results"
 
 #: (results file, the bench module whose section() renders it), in the order of docs/BENCHMARKS.md.
 SOURCES = (
+    ("speed.json", "speed"),
     ("dynamic_grids.json", "dynamic_grids"),
     ("compare_bench.json", "compare_bench"),
     ("solve_bench.json", "solve_bench"),

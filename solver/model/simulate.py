@@ -9,9 +9,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.integrate import solve_ivp
 
-from .constants import IMPACT_ALTITUDE_M, STALL_SPEED_M_S
+from .constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
 from .params import P_DROP1, P_R0, P_RHO_SCALE, P_T1, P_T2, Tables, pack
 from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
 from .problem import Problem
@@ -59,6 +60,22 @@ class PiecewiseAttitude:
     def __call__(self, t, y, P, tab):
         return float(np.interp(t, self.t, self.theta)) - y[1]
 
+    def rhs(self, P, tab, stage):
+        """The right-hand side under this attitude, compiled (the re-simulation's cost is its calls)."""
+        tk, thk = self.t, self.theta
+        return lambda t, y: _attitude_rhs(t, y, tk, thk, stage, P, *tab)
+
+
+@njit(**NUMBA_OPTS)
+def _attitude_rhs(t, y, tk, thk, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aero_alpha, aero_mach, aero_cl,
+                  aero_cd):
+    """Eqs 1-5 at the attitude interpolated linearly in time between knots (alpha = theta - gamma)."""
+    out = np.empty(5)
+    out[0], out[1], out[2], out[3], out[4] = eom(t, y[0], y[1], y[2], y[3], np.interp(t, tk, thk) - y[1], stage, P,
+                                                 atm_h, atm_t, atm_logp, atm_logrho, aero_alpha, aero_mach, aero_cl,
+                                                 aero_cd)
+    return out
+
 
 class ProgramAlpha:
     """The eq 9 alpha program, optionally saturated."""
@@ -87,6 +104,9 @@ class Flight:
 
 
 def _rhs_factory(control, P, tab, stage):
+    if hasattr(control, "rhs"):
+        return control.rhs(P, tab, stage)
+
     def rhs(t, y):
         a = control(t, y, P, tab)
         return eom(t, y[0], y[1], y[2], y[3], a, stage, P, *tab)

@@ -62,6 +62,15 @@ def live_commands(commands: np.ndarray, alpha_max: float) -> np.ndarray:
     return np.clip(commands, -lim, lim)
 
 
+def balanced(first: np.ndarray) -> np.ndarray:
+    """An order of rows that starts at arcs `first` in which each half (the kernels' prange gives each of the
+    threads a contiguous block) holds long and short flights alike: longest, shortest, next longest, ..."""
+    o = np.argsort(first, kind="stable")
+    out = np.empty_like(o)
+    out[0::2], out[1::2] = o[: (o.size + 1) // 2], o[::-1][: o.size // 2]
+    return out
+
+
 class PartialFlights:
     """best_commands' ends and ends_from built from a model's kernels.
 
@@ -97,7 +106,9 @@ class PartialFlights:
         out = np.empty((C.shape[0], N_END))
         fly = first < started
         if fly.any():
-            out[fly] = self._flown_from(states, first[fly].astype(np.int64), np.ascontiguousarray(C[fly]))
+            rows = np.flatnonzero(fly)
+            rows = rows[balanced(first[rows])]
+            out[rows] = self._flown_from(states, first[rows].astype(np.int64), np.ascontiguousarray(C[rows]))
         if not fly.all():
             out[~fly] = self.ends(c0[None])[0]
         return out

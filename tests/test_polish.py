@@ -2,7 +2,7 @@
 whole ascent's alpha that ends exactly on the orbit (V = V_f at h_f, gamma = gamma_f) with more propellant left.
 
 Family member 08 (alpha_max 30 deg) is the case that needs it: the network alone keeps 136.4 kg of the
-collocation optimum's 174.8 kg (78 %); polished, 171.0 kg (97.8 %), measured on the documented grid.
+collocation optimum's 174.8 kg (78 %); polished, 174.3 kg (99.7 %), on the documented grid (bench/family.py).
 """
 from __future__ import annotations
 

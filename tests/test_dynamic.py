@@ -189,3 +189,18 @@ def test_resimulate_solution_matches_the_inline_resimulation():
     late = resimulate_solution(solve(prob.replace(options={"resimulate": False})))
     for k in ("final_dV_m_s", "final_dh_m", "max_dV_m_s"):
         assert late.resim[k] == pytest.approx(full.resim[k], rel=1e-12, abs=1e-12)
+
+
+def test_the_compiled_attitude_right_hand_side_is_the_python_one(monkeypatch):
+    """The re-simulation flies a piecewise-linear attitude through one compiled call per evaluation
+    (simulate.PiecewiseAttitude.rhs): the re-flight must be the one the Python right-hand side gives, bit for bit."""
+    import solver.model.simulate as sim
+    sol = solve(default_problem(dynamic=DynamicModel.interactive["dynamic"], options={"resimulate": False}))
+    compiled = sim.resimulate(sol.problem, sol.trajectory, "attitude")
+    monkeypatch.delattr(sim.PiecewiseAttitude, "rhs")
+    python = sim.resimulate(sol.problem, sol.trajectory, "attitude")
+    assert compiled["status"] == python["status"] == "ok"
+    for key in ("final_dh_m", "final_dV_m_s", "final_dgamma_deg", "final_dm_kg", "max_dh_m"):
+        assert compiled[key] == python[key], key
+    assert np.array_equal(compiled["flight"]["t"], python["flight"]["t"])
+    assert np.array_equal(compiled["flight"]["V"], python["flight"]["V"])

@@ -31,6 +31,17 @@ NARRATION = [re.compile(p) for p in (
 )]
 
 
+def _import_from(folder: str, module: str):
+    """A module of the repository's scripts/ or bench/ folder (not packages), imported without leaving the
+    folder on sys.path."""
+    import importlib
+    sys.path.insert(0, str(ROOT / folder))
+    try:
+        return importlib.import_module(module)
+    finally:
+        sys.path.remove(str(ROOT / folder))
+
+
 def readme_block() -> str:
     text = README.read_text()
     i, j = text.index(START), text.index(END)
@@ -84,11 +95,7 @@ def test_config_reference_shows_units_ranges_and_both_stages_defaults():
 
 
 def test_config_reference_script_checks_and_rewrites(tmp_path):
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import config_reference
-    finally:
-        sys.path.remove(str(ROOT / "scripts"))
+    config_reference = _import_from("scripts", "config_reference")
     stale = tmp_path / "README.md"
     stale.write_text(f"# x\n\n{START}\n| old |\n{END}\n\nafter\n")
     assert config_reference.main(["--check", "--readme", str(stale)]) == 1
@@ -234,11 +241,7 @@ def test_prose_of_python_reads_comments_and_docstrings(tmp_path):
 # ------------------------------------------------------------------------------------------------ benchmarks
 
 def bench_io():
-    sys.path.insert(0, str(ROOT / "bench"))
-    try:
-        import results_io
-    finally:
-        sys.path.remove(str(ROOT / "bench"))
+    results_io = _import_from("bench", "results_io")
     return results_io
 
 
@@ -273,11 +276,7 @@ def test_write_benchmarks_section_creates_replaces_and_keeps_the_others(tmp_path
 
 
 def test_render_benchmarks_from_json_names_the_recorded_machine(tmp_path):
-    sys.path.insert(0, str(ROOT / "bench"))
-    try:
-        import render_benchmarks
-    finally:
-        sys.path.remove(str(ROOT / "bench"))
+    render_benchmarks = _import_from("bench", "render_benchmarks")
     out = tmp_path / "BENCHMARKS.md"
     assert render_benchmarks.main(["--from-json", "--only", "study_bench,dynamic_grids", "--out", str(out)]) == 0
     text = out.read_text()

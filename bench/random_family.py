@@ -18,6 +18,13 @@ For each draw:
   terminal tolerances is the optimum the two answers are measured against.
 The margin is the stage-2 propellant left. A draw the reference does not solve has no ratio; a draw the reference
 solves and an answer calls `unreachable` is a false `unreachable`.
+
+    python bench/family.py --random 12 --seed 1 --seed 2 --seed 3 --reuse-reference
+
+solves each draw with the network and certifies it again, but takes the reference of a draw with the same values
+from the results file (bench/results/family_random.json) instead of solving it again (about 90 % of the run's
+time). The section then names the commit the reference rows come from. Use it for changes that leave the
+collocation alone.
 """
 from __future__ import annotations
 
@@ -101,7 +108,18 @@ def reference(problem, network_sol) -> dict:
     return dict(runs=runs, margin_kg=best[0], guess=best[1])
 
 
-def run_draw(seed: int, index: int) -> dict:
+def reused_references(path: Path) -> tuple[dict, str | None]:
+    """({(seed, index): reference row} of a results file's draws, keyed with their values; the commit it measured)."""
+    import json
+    if not path.exists():
+        return {}, None
+    data = json.loads(path.read_text())
+    refs = {(r["seed"], r["index"], json.dumps(r["values"], sort_keys=True)): r["reference"]
+            for r in data.get("rows", []) if "reference" in r}
+    return refs, data.get("reference_commit") or data.get("commit")
+
+
+def run_draw(seed: int, index: int, reuse: dict | None = None) -> dict:
     import numba
     numba.set_num_threads(1)      # one draw a core
     from solver import default_problem, build_problem
@@ -120,7 +138,9 @@ def run_draw(seed: int, index: int) -> dict:
     t = time.perf_counter()
     cert = certify_solution(net)
     t_cert = time.perf_counter() - t + t_net
-    ref = reference(prob, net)
+    import json
+    known = (reuse or {}).get((seed, index, json.dumps(values, sort_keys=True)))
+    ref = dict(known, reused=True) if known is not None else reference(prob, net)
     c = cert.summary.get("certificate", {})
     row.update(network=dict(status=net.status, margin_kg=_margin(net), time_s=t_net, message=net.message[:300]),
                certified=dict(status=cert.status, margin_kg=_margin(cert), source=cert.summary.get("source"),
@@ -177,7 +197,10 @@ def section(data: dict) -> tuple[str, str, str]:
     text = (f"{s['draws']} draws (seeds {', '.join(map(str, data['seeds']))}, {data['per_seed']} each; "
             f"{len(DRAW_RANGES)} fields, {FIELDS_CHANGED[0]}-{FIELDS_CHANGED[-1]} changed a draw); the reference "
             f"collocation ({REFERENCE_MESH[0]} + {REFERENCE_MESH[1]} intervals, three guesses by continuation) "
-            f"solves {s['reference_solved']}. Percentages are of the reference's margin, over the draws it solves.\n\n"
+            f"solves {s['reference_solved']}. Percentages are of the reference's margin, over the draws it solves."
+            + (f" The reference rows of {data['references_reused']} draws come from the run of commit "
+               f"`{data['reference_commit']}` (`--reuse-reference`); the network and certified answers are this "
+               f"commit's." if data.get("references_reused") else "") + "\n\n"
             + md_table(head, body) + "\n\n"
             + md_table(["draw", "changes", "network (kg)", "certified (kg, source)", "reference kg (guess)",
                         "network %", "certified %"], rows))
@@ -190,15 +213,18 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, action="append", default=None, help="a seed (repeatable; default 1, 2, 3)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--reuse-reference", action="store_true",
+                    help="take each draw's reference from the results file (--out) instead of solving it again")
     add_docs_flag(ap)
     a = ap.parse_args(argv)
     seeds = a.seed or [1, 2, 3]
     jobs = [(s, i) for s in seeds for i in range(a.random)]
+    reuse, ref_commit = reused_references(a.out) if a.reuse_reference else ({}, None)
     load = os.getloadavg()
     rows = []
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=max(1, a.workers)) as ex:
-        for row in ex.map(run_draw, *zip(*jobs)):
+        for row in ex.map(run_draw, *zip(*jobs), [reuse] * len(jobs)):
             rows.append(row)
             n, c, ref = row.get("network", {}), row.get("certified", {}), row.get("reference", {})
             print(f"[{len(rows)}/{len(jobs)}] {row['seed']}/{row['index']} {_changes(row['values'])}: network "
@@ -206,9 +232,11 @@ def main(argv=None) -> int:
                   f"{_f(c.get('margin_kg'), '.1f')}, reference {_f(ref.get('margin_kg'), '.1f')}",
                   file=sys.stderr, flush=True)
     summary = summarise(rows)
+    reused = sum(bool(r.get("reference", {}).get("reused")) for r in rows)
+    extra = dict(reference_commit=ref_commit, references_reused=reused) if reused else {}
     write_results(a.out, load, seeds=seeds, per_seed=a.random, workers=a.workers, wall_time_s=time.perf_counter() - t0,
-                  summary=summary, rows=rows)
-    name, title, md = section(dict(seeds=seeds, per_seed=a.random, summary=summary, rows=rows))
+                  summary=summary, rows=rows, **extra)
+    name, title, md = section(dict(seeds=seeds, per_seed=a.random, summary=summary, rows=rows, **extra))
     print(md)
     publish(section, a.out, load, a.no_docs)
     return 0

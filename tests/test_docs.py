@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import io
+import json
 import re
 import shlex
 import sys
@@ -285,3 +286,19 @@ def test_render_benchmarks_from_json_names_the_recorded_machine(tmp_path):
     assert "Machine (as recorded in `bench/results/study_bench.json`)" in text
     first = text.split("| workers |", 1)[1].splitlines()[0]
     assert first.split("|")[0].strip() == "throughput x 1 worker"              # ratios first
+
+
+def test_the_random_bench_reuses_a_reference_only_for_the_same_draw(tmp_path):
+    random_family = _import_from("bench", "random_family")
+    results = tmp_path / "family_random.json"
+    ref = dict(runs={}, margin_kg=150.0, guess="program")
+    results.write_text(json.dumps(dict(commit="abc1234", rows=[
+        dict(seed=1, index=0, values=random_family.draw(1, 0), reference=ref),
+        dict(seed=1, index=1, values={"final.altitude": 1.0}, reference=ref),   # values unlike draw 1/1's
+        dict(seed=1, index=2, values={}, status="invalid")])))
+    refs, commit = random_family.reused_references(results)
+    assert commit == "abc1234"
+    key = lambda s, i: (s, i, json.dumps(random_family.draw(s, i), sort_keys=True))
+    assert refs[key(1, 0)] == ref
+    assert key(1, 1) not in refs and key(2, 0) not in refs
+    assert random_family.reused_references(tmp_path / "none.json") == ({}, None)

@@ -135,12 +135,20 @@ def integrate_segments(make_fun, edges, y0, t_start: float, events, t_eval, P, *
             y[mass_index] -= P[P_DROP1]
         stage = stage_at(0.5 * (a + b), P)
         te = None if t_eval is None else t_eval[(t_eval > a) & (t_eval <= b)]
-        # The segment's end is always evaluated, so the next segment starts exactly there.
-        te_run = None if te is None else np.union1d(te, [b])
+        # The segment's end is always evaluated, so the next segment starts exactly there. Where it is the only
+        # time asked for (a waypoint a segment, the re-simulation's case), the last step lands on it: no dense
+        # output (three more right-hand sides a segment with DOP853).
+        ends_only = te is not None and te.size <= 1 and (te.size == 0 or te[0] == b)
+        te_run = None if te is None or ends_only else np.union1d(te, [b])
+        # A segment is at most a few of the network's steps long, over which the flight is smooth: its first
+        # step tries all of it (the default first-step estimate costs two right-hand sides and starts small).
         sol = solve_ivp(make_fun(a, b, stage), (a, b), y, method="DOP853", rtol=rtol, atol=atol, t_eval=te_run,
-                        events=events, max_step=max_step, dense_output=False)
+                        events=events, max_step=max_step, dense_output=False, first_step=min(b - a, max_step))
         st, sy = np.asarray(sol.t, float), np.asarray(sol.y, float).reshape(y.size, -1)
-        keep = slice(1, None) if te is None else np.isin(st, te)
+        if ends_only:
+            keep = slice(st.size - 1, None) if te.size and sol.status == 0 else slice(0, 0)
+        else:
+            keep = slice(1, None) if te is None else np.isin(st, te)
         ts.append(st[keep])
         ys.append(sy[:, keep].T)
         if sol.status == 1:

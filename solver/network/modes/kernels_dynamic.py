@@ -205,7 +205,11 @@ def dynamic_arcs(st_prev, n_prev, controls, order, on_program, r_next, cand, sta
     """
     nc = controls.shape[0]
     rec = np.zeros((0, N_REC))
-    for k in prange(n_prev):
+    # prange hands each thread a contiguous block of iterations; a layer's labels are in bin order, so its
+    # coasting (one-arc) labels come together. Every other label a thread keeps the blocks' work alike.
+    half = (n_prev + 1) // 2
+    for i in prange(n_prev):
+        k = 2 * i if i < half else 2 * (i - half) + 1
         s = st_prev[k]
         base = alpha_program(s[S_T], P) if on_program else 0.0
         saturated = False

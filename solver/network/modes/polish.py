@@ -117,7 +117,8 @@ class PartialFlights:
 def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callable, r_top: float,
                   gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS,
                   ends_from: Callable | None = None, stop: Callable | None = None, method: str = "SLSQP",
-                  fd_step: float = POLISH_FD_STEP, scaled: bool = False, restore: str = "trf"):
+                  fd_step: float = POLISH_FD_STEP, scaled: bool = False, restore: str = "trf",
+                  restore_enough: float = 0.0):
     """(commands, the optimiser's result, path flights) of the earliest acceptable end found, or None.
 
     ends(C) -> the path_ends rows (kernels_dynamic.END_*) of the flights to the speed event of the command
@@ -129,7 +130,8 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     stop() True ends the search at its next iteration (the best end found so far stands). method: "SLSQP", or
     "trust-constr" (one flight an iteration: no line search). fd_step: the forward differences' step on a weight.
     scaled: each weight searched in units that move the end conditions alike (from the Jacobian at the start);
-    restore: scipy least_squares' method for the last Gauss-Newton steps onto the end conditions.
+    restore: scipy least_squares' method for the last Gauss-Newton steps onto the end conditions; restore_enough > 0
+    ends them once both end errors are within that fraction of what is acceptable (0: until least_squares stops).
     """
     from scipy.optimize import least_squares, minimize
     k = basis.shape[1]
@@ -188,8 +190,13 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     if not stopped() and not (abs(F[1]) * 1e3 <= POLISH_ALTITUDE_TOL_M and abs(F[2]) <= POLISH_GAMMA_FRACTION):
         # The optimiser stopped short of the end conditions: a few Gauss-Newton steps on them alone, from there.
         scale = np.array([1e3 / POLISH_ALTITUDE_TOL_M, 1.0 / POLISH_GAMMA_FRACTION])
+
+        def landed(intermediate_result):
+            if np.max(np.abs(intermediate_result.fun)) <= restore_enough:
+                raise StopIteration
         least_squares(lambda c: ev.value(c)[1:] * scale, x_end, jac=lambda c: ev.jacobian(c)[1:] * scale[:, None],
-                      max_nfev=POLISH_RESTORE_EVALUATIONS, bounds=(-span, span), method=restore)
+                      max_nfev=POLISH_RESTORE_EVALUATIONS, bounds=(-span, span), method=restore,
+                      callback=landed if restore_enough > 0 else None)
     if best[1] is None:
         return None
     return np.clip(base + basis @ best[1], -span, span), fit, ev.flights
@@ -198,7 +205,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
 def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_top: float, gamma_f: float,
                 tol_g: float, max_iterations: int, ends_from: Callable | None = None,
                 stop: Callable | None = None, fd_step: float = POLISH_FD_STEP, scaled: bool = False,
-                restore: str = "trf") -> tuple:
+                restore: str = "trf", restore_enough: float = 0.0) -> tuple:
     """A second polish from found's (commands, fit, flights) on a finer basis, kept if it ends earlier still:
     (commands, fit, path flights of both stages, whether the second was kept). It runs trust-constr: SLSQP's
     line searches took 396 flights for 45 iterations on the 24-knot basis (98 deg, documented 3-D grid),
@@ -208,7 +215,8 @@ def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_
         return cmd, fit, flights, False
     t_ref = float(ends(cmd[None])[0, END_T])
     again = best_commands(cmd, basis, span, ends, r_top, gamma_f, tol_g, t_ref, max_iterations, ends_from, stop,
-                          method="trust-constr", fd_step=fd_step, scaled=scaled, restore=restore)
+                          method="trust-constr", fd_step=fd_step, scaled=scaled, restore=restore,
+                          restore_enough=restore_enough)
     if again is None:
         return cmd, fit, flights + 1, False
     return again[0], again[1], flights + 1 + again[2], True

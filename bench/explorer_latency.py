@@ -116,16 +116,20 @@ def section(data: dict) -> tuple[str, str, str]:
            fmt(arrived / target if arrived is not None and target else None, ".2f"), fmt(arrived, ".2f"),
            fmt(max(wire) if wire else None, ".2f"), fmt(_median(data.get("no_browser_s")), ".2f"),
            fmt(_median(data.get("server_pushed_s")), ".2f"), fmt(_median(data.get("solve_s")), ".2f"),
+           fmt(_median(data.get("final_answer_s")), ".2f"),
            fmt(_median(data.get("dom_s")), ".2f"), fmt(_median(data.get("program_shown_s")), ".2f", "not re-flown")]
     n = len(data.get("arrived_s") or [])
     note = (f"{n} changes of the slider, medians. \"arrived\" is the websocket frame with the new trajectory reaching "
             f"headless Chromium, against the {target:g} s target; \"no browser\" is the result pushed with no page "
-            "connected; \"solve\" the solve inside the app (before its polish and re-simulation, which follow); "
+            "connected; \"sweep\" the network's sweep, which the first push waits for; \"final answer\" the whole "
+            "solve the background work ends with (the polish, the re-simulation and, where the mode has one, the "
+            "certification); "
             "\"DOM\" the page showing it, which adds software WebGL rendering. Solver threads: "
             f"{data.get('solver_threads', '?')}; browser {'pinned to its own core(s)' if data.get('pinned') else 'sharing the cores'}; "
             f"viewport {data.get('viewport', '?')}.")
     table = md_table(["start problem", "slider", "arrived / target", "arrived, median (s)", "arrived, max (s)",
-                      "no browser (s)", "server pushed (s)", "solve (s)", "DOM (s)", "eq 9 program shown (s)"], [row])
+                      "no browser (s)", "server pushed (s)", "sweep (s)", "final answer (s)", "DOM (s)",
+                      "eq 9 program shown (s)"], [row])
     return (f"explorer_latency_{label}", f"Explorer latency, {label} start problem (`python bench/explorer_latency.py`)",
             table + "\n\n" + note)
 
@@ -181,7 +185,7 @@ def main() -> int:
             page.goto(app.url)
             page.wait_for_selector("tr:has-text('flight time')", timeout=120_000)
             time.sleep(2.0)
-            lat, wire, server, solve_t, prog_t = [], [], [], [], []
+            lat, wire, server, solve_t, final_t, prog_t = [], [], [], [], [], []
             for i in range(a.trials + 1):
                 n0 = len(frames)
                 p0 = app.program_at
@@ -195,7 +199,10 @@ def main() -> int:
                 key = f"(solve #{rid},".encode()
                 wire.append(next((t - t0 for t, d in frames[n0:] if frame_has(d, key)), math.nan))
                 server.append(pushed_after(app, rid, t0))
-                solve_t.append(app.last_solution.summary["total_time_s"])
+                # The sweep the first push waited for, and the whole answer the background work ends with (the
+                # polish, the re-simulation and, where on, the certification).
+                solve_t.append(app.last_solution.summary["solve_time_s"])
+                final_t.append(app.last_solution.summary["total_time_s"])
                 prog_t.append(app.program_at - t0 if app.program_at != p0 else math.nan)
             if a.screenshot is not None:
                 rid, _ = move_slider(app, app.controls.fields[SLIDER].spec.from_si(start_value(prob)))  # the start problem
@@ -215,7 +222,7 @@ def main() -> int:
           f"{SOLVER_THREADS}, {'one shared set of cores' if a.no_pin else 'browser pinned to its own core(s)'}:")
     print(f"  no browser connected: pushed      median {statistics.median(alone):.3f} s, max {max(alone):.3f} s")
     print(f"  server pushed the result after   median {statistics.median(server):.3f} s "
-          f"(solve median {statistics.median(solve_t):.3f} s; a lone change skips the "
+          f"(sweep median {statistics.median(solve_t):.3f} s; a lone change skips the "
           f"{app.worker.debounce_s:.2f} s debounce)")
     print(f"  new trajectory arrived in browser median {med:.3f} s, max {max(wire):.3f} s  "
           f"(target <= {TARGET_S} s: {'met' if med <= TARGET_S else 'NOT met'})")
@@ -230,7 +237,7 @@ def main() -> int:
     fields = dict(problem=mode_of(prob).describe(prob),
                   label="rotating" if prob.model.dynamics == "rotating" else prob.options.mode, viewport=a.size,
                   solver_threads=SOLVER_THREADS, pinned=not a.no_pin, target_s=TARGET_S, slider=SLIDER, values=[va, vb],
-                  no_browser_s=alone, server_pushed_s=server, solve_s=solve_t, arrived_s=wire, dom_s=lat,
+                  no_browser_s=alone, server_pushed_s=server, solve_s=solve_t, final_answer_s=final_t, arrived_s=wire, dom_s=lat,
                   program_shown_s=prog_t, program_no_browser_s=alone_prog, arrived_median_s=med,
                   met=bool(med <= TARGET_S))
     if a.out is not None:

@@ -29,6 +29,7 @@ collocation alone.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import statistics
@@ -108,14 +109,17 @@ def reference(problem, network_sol) -> dict:
     return dict(runs=runs, margin_kg=best[0], guess=best[1])
 
 
+def draw_key(seed: int, index: int, values: dict) -> tuple:
+    """What identifies a draw's problem: its seed, index and values (a reference is reused only for the same)."""
+    return seed, index, json.dumps(values, sort_keys=True)
+
+
 def reused_references(path: Path) -> tuple[dict, str | None]:
-    """({(seed, index): reference row} of a results file's draws, keyed with their values; the commit it measured)."""
-    import json
+    """({draw_key: reference row} of a results file's draws; the commit it measured)."""
     if not path.exists():
         return {}, None
     data = json.loads(path.read_text())
-    refs = {(r["seed"], r["index"], json.dumps(r["values"], sort_keys=True)): r["reference"]
-            for r in data.get("rows", []) if "reference" in r}
+    refs = {draw_key(r["seed"], r["index"], r["values"]): r["reference"] for r in data.get("rows", []) if "reference" in r}
     return refs, data.get("reference_commit") or data.get("commit")
 
 
@@ -138,8 +142,7 @@ def run_draw(seed: int, index: int, reuse: dict | None = None) -> dict:
     t = time.perf_counter()
     cert = certify_solution(net)
     t_cert = time.perf_counter() - t + t_net
-    import json
-    known = (reuse or {}).get((seed, index, json.dumps(values, sort_keys=True)))
+    known = (reuse or {}).get(draw_key(seed, index, values))
     ref = dict(known, reused=True) if known is not None else reference(prob, net)
     c = cert.summary.get("certificate", {})
     row.update(network=dict(status=net.status, margin_kg=_margin(net), time_s=t_net, message=net.message[:300]),

@@ -53,10 +53,11 @@ STEP_WORK = 10.0
 # (bench/family.py --random): the first stage alone kept 92-98 % of the collocation optimum's margin, with these
 # two 99.4-99.8 % (docs/MODES.md, "The margin polish").
 POLISH_FINER_STAGES = ((2, "arcs"), (3, "time"))
-# Each stage's last Gauss-Newton steps onto the end conditions stop once both errors are within this fraction of
-# what is acceptable (polish.best_commands' restore_enough): run to convergence they took 20-26 flights' Jacobians
-# a stage on the default, for a margin within 0.001 kg.
-POLISH_RESTORE_ENOUGH = 0.1
+# How every stage searches (polish.best_commands): its last Gauss-Newton steps onto the end conditions stop once
+# both errors are within a tenth of what is acceptable (restore_enough); run to convergence they took 20-26
+# flights' Jacobians a stage on the default; stopped early, 22 of 23 random draws kept their margin within 0.07 kg
+# and one lost 0.9 kg (bench/family.py --random).
+POLISH_SEARCH = dict(restore_enough=0.1)
 
 
 def in_range(key: str, value, fallback):
@@ -467,8 +468,7 @@ class DynamicModel(ArcModel):
         base = states[1:, S_ALPHA].copy()
         t_ref = self.P[P_T2] if reach else states[-1, S_T]
         found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                              self.problem.tolerances[1], t_ref, ends_from=ends_from, stop=stop,
-                              restore_enough=POLISH_RESTORE_ENOUGH)
+                              self.problem.tolerances[1], t_ref, ends_from=ends_from, stop=stop, **POLISH_SEARCH)
         if found is None:
             return None
         for factor, spacing in POLISH_FINER_STAGES:
@@ -476,7 +476,7 @@ class DynamicModel(ArcModel):
                                                                    factor * basis.shape[1])
             found = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
                                 self.problem.tolerances[1], POLISH_FINE_ITERATIONS, ends_from, stop,
-                                restore_enough=POLISH_RESTORE_ENOUGH)[:3]
+                                **POLISH_SEARCH)[:3]
         cmd, fit, flights = found
         rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
         status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)

@@ -427,6 +427,9 @@ class Panels:
                                    "dash": (2, 3)})
             h = self.plots[key]
             h.series = tuple(series)
+            # Explicit ranges, as the envelope plot has: the page's uPlot keeps the range of the placeholder data
+            # it was built with (0-1 s, 0-0.1) when only the data changes.
+            h.scales = {"x": {"time": False, "range": _range([t], pad=0.0)}, "y": {"range": _range(data[1:])}}
             h.data = tuple(data)
 
     def set_paths(self, lines: list[str]) -> None:

@@ -24,7 +24,7 @@ from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUN
 from ..sweep import Layer
 from .base import ArcModel
 from .batched import Evaluations
-from .polish import (POLISH_FINE_ITERATIONS, POLISH_MAX_ITERATIONS, POLISH_RESTORE_EVALUATIONS, POLISH_TAIL_POINTS,
+from .polish import (POLISH_MAX_ITERATIONS, POLISH_RESTORE_EVALUATIONS, POLISH_TAIL_POINTS,
                      arc_basis, best_commands, finer_stage, hat_basis, PartialFlights, polish_info)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
@@ -56,8 +56,14 @@ POLISH_FINER_STAGES = ((2, "arcs"), (3, "time"))
 # How every stage searches (polish.best_commands): its last Gauss-Newton steps onto the end conditions stop once
 # both errors are within a tenth of what is acceptable (restore_enough); run to convergence they took 20-26
 # flights' Jacobians a stage on the default; stopped early, 22 of 23 random draws kept their margin within 0.07 kg
-# and one lost 0.9 kg (bench/family.py --random).
-POLISH_SEARCH = dict(restore_enough=0.1)
+# and one lost 0.9 kg (bench/family.py --random). And trust-constr searches the weights unbounded (bounded=False: the commands are clipped to +-alpha_max anyway), which
+# runs its equality-constrained SQP without the interior-point layer around it: on the 23 draws the reference
+# solves, polish time -29 % at 45 iterations a stage, and with POLISH_FINER_ITERATIONS = 30 the lowest share of the
+# collocation margin 97.1 -> 97.5 %, the median 99.40 -> 99.44 %.
+POLISH_SEARCH = dict(restore_enough=0.1, bounded=False)
+# trust-constr iterations of each finer stage, at most: unbounded, 25-45 kept the lowest draw at 97.1-97.5 % and 20
+# dropped it to 82 % (the same draws); 30 leaves room above that edge.
+POLISH_FINER_ITERATIONS = 30
 
 
 def in_range(key: str, value, fallback):
@@ -180,7 +186,7 @@ class DynamicModel(ArcModel):
     def polish_stages(cls, knots: int) -> list[tuple[int, int]]:
         """(iterations, knots) of the margin polish's stages, at most (the first's restoring steps included)."""
         return [(POLISH_MAX_ITERATIONS + POLISH_RESTORE_EVALUATIONS, knots),
-                *((POLISH_FINE_ITERATIONS, factor * knots) for factor, _ in POLISH_FINER_STAGES)]
+                *((POLISH_FINER_ITERATIONS, factor * knots) for factor, _ in POLISH_FINER_STAGES)]
 
     @classmethod
     def polish_arcs(cls, problem: Problem) -> int:
@@ -475,7 +481,7 @@ class DynamicModel(ArcModel):
             fine = (arc_basis if spacing == "arcs" else hat_basis)(states[:-1, S_T], self.P[P_HOLD_END],
                                                                    factor * basis.shape[1])
             found = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                                self.problem.tolerances[1], POLISH_FINE_ITERATIONS, ends_from, stop,
+                                self.problem.tolerances[1], POLISH_FINER_ITERATIONS, ends_from, stop,
                                 **POLISH_SEARCH)[:3]
         cmd, fit, flights = found
         rec = np.zeros((POLISH_TAIL_POINTS, N_REC))

@@ -18,7 +18,7 @@ from .kernels_dynamic import ARC_LANDED, END_GAMMA, END_R, END_STATUS, END_T, N_
 
 POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs/MODES.md)
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
-POLISH_FINE_ITERATIONS = 45    # trust-constr iterations of the second stage (finer_stage; 90 gained nothing more)
+POLISH_FINE_ITERATIONS = 45    # trust-constr iterations of the 3-D second stage (finer_stage; 90 gained nothing more)
 POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients (planar)
 POLISH_FD_STEP_3D = 1e-5      # ... over the rotating Earth (bench/rotating_polish_study.py, 28 cases: at 1e-4 four
                               # polishes kept nothing, at 1e-6 one)
@@ -118,7 +118,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
                   gamma_f: float, tol_g: float, t_ref: float, max_iterations: int = POLISH_MAX_ITERATIONS,
                   ends_from: Callable | None = None, stop: Callable | None = None, method: str = "SLSQP",
                   fd_step: float = POLISH_FD_STEP, scaled: bool = False, restore: str = "trf",
-                  restore_enough: float = 0.0):
+                  restore_enough: float = 0.0, bounded: bool = True):
     """(commands, the optimiser's result, path flights) of the earliest acceptable end found, or None.
 
     ends(C) -> the path_ends rows (kernels_dynamic.END_*) of the flights to the speed event of the command
@@ -132,6 +132,8 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
     scaled: each weight searched in units that move the end conditions alike (from the Jacobian at the start);
     restore: scipy least_squares' method for the last Gauss-Newton steps onto the end conditions; restore_enough > 0
     ends them once both end errors are within that fraction of what is acceptable (0: until least_squares stops).
+    bounded: trust-constr keeps the weights within +-span (its interior-point method); False leaves them free, as
+    the commands are clipped to +-span anyway, and runs its equality-constrained SQP alone.
     """
     from scipy.optimize import least_squares, minimize
     k = basis.shape[1]
@@ -178,7 +180,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
         from scipy.optimize import Bounds, NonlinearConstraint
         no_hessian = np.zeros((k, k))   # a quasi-linear model: the trust region, not curvature, bounds its steps
         fit = minimize(objective, np.zeros(k), jac=gradient, hess=lambda c: no_hessian, method="trust-constr",
-                       bounds=Bounds(-span / sc, span / sc),
+                       bounds=Bounds(-span / sc, span / sc) if bounded else None,
                        constraints=[NonlinearConstraint(misses, 0.0, 0.0, jac=misses_jac, hess=lambda c, v: no_hessian)],
                        options=dict(maxiter=max_iterations, initial_tr_radius=TRUST_RADIUS), callback=halt)
     else:
@@ -205,7 +207,7 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
 def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_top: float, gamma_f: float,
                 tol_g: float, max_iterations: int, ends_from: Callable | None = None,
                 stop: Callable | None = None, fd_step: float = POLISH_FD_STEP, scaled: bool = False,
-                restore: str = "trf", restore_enough: float = 0.0) -> tuple:
+                restore: str = "trf", restore_enough: float = 0.0, bounded: bool = True) -> tuple:
     """A second polish from found's (commands, fit, flights) on a finer basis, kept if it ends earlier still:
     (commands, fit, path flights of both stages, whether the second was kept). It runs trust-constr: SLSQP's
     line searches took 396 flights for 45 iterations on the 24-knot basis (98 deg, documented 3-D grid),
@@ -216,7 +218,7 @@ def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_
     t_ref = float(ends(cmd[None])[0, END_T])
     again = best_commands(cmd, basis, span, ends, r_top, gamma_f, tol_g, t_ref, max_iterations, ends_from, stop,
                           method="trust-constr", fd_step=fd_step, scaled=scaled, restore=restore,
-                          restore_enough=restore_enough)
+                          restore_enough=restore_enough, bounded=bounded)
     if again is None:
         return cmd, fit, flights + 1, False
     return again[0], again[1], flights + 1 + again[2], True

@@ -108,6 +108,16 @@ def test_K_larger_than_m(prob):
     expect(lambda: prob.replace(grid={"m": 100}), "grid.K", "an integer in [1, 100]", "300")
 
 
+def test_the_vertical_rise_ends_before_stage_1_separation(prob):
+    """A rise held up to or past stage-1 separation is refused: the integrators would cross the separation in a
+    step cut at the rise's end and never drop the stage-1 inert mass (1600 kg of the default)."""
+    t1 = prob.vehicle.t1
+    for bad in (t1, t1 + 0.1, 200.0):
+        expect(lambda: prob.replace(alpha_program={"vertical_time": bad}), "alpha_program.vertical_time",
+               f"below stage 1's burn time ({t1:.2f} s)", f"{bad!r}")
+    assert prob.replace(alpha_program={"vertical_time": t1 - 0.1}).alpha_program.vertical_time == t1 - 0.1
+
+
 def test_m_below_two(prob):
     expect(lambda: prob.replace(grid={"m": 1, "K": 1}), "grid.m", "an integer in [2, 100000]", "1")
     expect(lambda: prob.replace(grid={"n": 1}), "grid.n", "an integer in [2, 10000]", "1")

@@ -326,6 +326,12 @@ class Problem:
         if self.target_altitude < h0 + MIN_CLIMB_M:   # the layers between would be one altitude
             raise ProblemError("grid.target_altitude", f"at least {MIN_CLIMB_M:g} m above the launch altitude "
                                f"initial.altitude = {h0:g} m", self.grid.target_altitude)
+        # The arc integrators cut a step at the vertical rise's end before they look for stage-1 separation: a rise
+        # that ends at or after it would let a step cross the separation without dropping the stage-1 inert mass.
+        t1 = self.vehicle.t1
+        if not self.alpha_program.vertical_time < t1:
+            raise ProblemError("alpha_program.vertical_time", f"below stage 1's burn time ({t1:.2f} s)",
+                               self.alpha_program.vertical_time)
         # Cross-section rule: the rotating model flies to final.inclination, which the site must reach directly.
         if self.model.dynamics == "rotating":
             rotating.check_site(self.mission)

@@ -232,9 +232,6 @@ class _RotatingNLP:
         self.t0, self.t1, self.t2 = mi.t0, mi.t0 + v.t1, mi.t0 + v.t2
         t_hold = float(P[P_HOLD_END])
         self.t_hold = t_hold if self.t0 < t_hold < self.t1 else None
-        if math.isfinite(t_hold) and t_hold >= self.t1:
-            raise ProblemError("alpha_program.vertical_time", "shorter than stage 1's burn for the rotating "
-                               "collocation's vertical rise", t_hold - self.t0)
         # Interval edges as fractions of each phase, and the held intervals.
         if self.t_hold is None:
             s1, hold1 = np.linspace(0.0, 1.0, n1 + 1), np.zeros(n1, bool)

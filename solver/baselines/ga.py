@@ -80,6 +80,7 @@ def program_dict(x) -> dict:
 
 def bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = LOWER.copy(), UPPER.copy()
+    hi[0] = min(hi[0], np.nextafter(problem.vehicle.t1, 0.0))   # a problem's vertical rise ends before separation
     amax = problem.constraints.alpha_max
     hi[1] = min(hi[1], amax)
     lo[3], hi[3] = max(lo[3], -amax), min(hi[3], amax)

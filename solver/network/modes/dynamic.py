@@ -53,13 +53,14 @@ STEP_WORK = 10.0
 # (bench/family.py --random): the first stage alone kept 92-98 % of the collocation optimum's margin, with these
 # two 99.4-99.8 % (docs/MODES.md, "The margin polish").
 POLISH_FINER_STAGES = ((2, "arcs"), (3, "time"))
-# How every stage searches (polish.best_commands): its last Gauss-Newton steps onto the end conditions stop once
-# both errors are within a tenth of what is acceptable (restore_enough); run to convergence they took 20-26
-# flights' Jacobians a stage on the default; stopped early, 22 of 23 random draws kept their margin within 0.07 kg
-# and one lost 0.9 kg (bench/family.py --random). And trust-constr searches the weights unbounded (bounded=False: the commands are clipped to +-alpha_max anyway), which
-# runs its equality-constrained SQP without the interior-point layer around it: on the 23 draws the reference
-# solves, polish time -29 % at 45 iterations a stage, and with POLISH_FINER_ITERATIONS = 30 the lowest share of the
-# collocation margin 97.1 -> 97.5 %, the median 99.40 -> 99.44 %.
+# How every stage searches (polish.best_commands):
+# - its last Gauss-Newton steps onto the end conditions stop once both errors are within a tenth of what is
+#   acceptable (restore_enough): run to convergence they took 20-26 flights' Jacobians a stage on the default;
+#   stopped early, 22 of 23 random draws kept their margin within 0.07 kg and one lost 0.9 kg;
+# - trust-constr searches the weights unbounded (bounded=False; the commands are clipped to +-alpha_max anyway),
+#   its equality-constrained SQP without the interior-point layer around it: on the 23 draws the reference solves
+#   (bench/family.py --random), polish time -29 % at 45 iterations a stage, and with POLISH_FINER_ITERATIONS = 30
+#   the lowest share of the collocation margin 97.1 -> 97.5 %, the median 99.40 -> 99.44 %.
 POLISH_SEARCH = dict(restore_enough=0.1, bounded=False)
 # trust-constr iterations of each finer stage, at most: unbounded, 25-45 kept the lowest draw at 97.1-97.5 % and 20
 # dropped it to 82 % (the same draws); 30 leaves room above that edge.

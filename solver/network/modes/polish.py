@@ -206,10 +206,10 @@ def best_commands(base: np.ndarray, basis: np.ndarray, span: float, ends: Callab
 
 def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_top: float, gamma_f: float,
                 tol_g: float, max_iterations: int, ends_from: Callable | None = None,
-                stop: Callable | None = None, fd_step: float = POLISH_FD_STEP, scaled: bool = False,
-                restore: str = "trf", restore_enough: float = 0.0, bounded: bool = True) -> tuple:
+                stop: Callable | None = None, **search) -> tuple:
     """A second polish from found's (commands, fit, flights) on a finer basis, kept if it ends earlier still:
-    (commands, fit, path flights of both stages, whether the second was kept). It runs trust-constr: SLSQP's
+    (commands, fit, path flights of both stages, whether the second was kept). search: best_commands' search
+    settings (fd_step, scaled, restore, restore_enough, bounded). It runs trust-constr: SLSQP's
     line searches took 396 flights for 45 iterations on the 24-knot basis (98 deg, documented 3-D grid),
     trust-constr 45, for the same margin within 0.2 kg."""
     cmd, fit, flights = found
@@ -217,8 +217,7 @@ def finer_stage(found: tuple, basis: np.ndarray, span: float, ends: Callable, r_
         return cmd, fit, flights, False
     t_ref = float(ends(cmd[None])[0, END_T])
     again = best_commands(cmd, basis, span, ends, r_top, gamma_f, tol_g, t_ref, max_iterations, ends_from, stop,
-                          method="trust-constr", fd_step=fd_step, scaled=scaled, restore=restore,
-                          restore_enough=restore_enough, bounded=bounded)
+                          method="trust-constr", **search)
     if again is None:
         return cmd, fit, flights + 1, False
     return again[0], again[1], flights + 1 + again[2], True

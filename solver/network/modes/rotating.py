@@ -305,7 +305,8 @@ class RotatingModel(DynamicModel):
         fine = arc_basis(states[:-1, S_T], self.P[P_HOLD_END], POLISH_FINE_FACTOR_3D * basis.shape[1])
         cmd, fit, flights, fine_kept = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1],
                                                    mi.gamma_f, self.problem.tolerances[1], POLISH_FINE_ITERATIONS,
-                                                   ends_from, stop, POLISH_FD_STEP_3D, **POLISH_SEARCH_3D)
+                                                   ends_from, stop, fd_step=POLISH_FD_STEP_3D,
+                                                   **POLISH_SEARCH_3D)
         rec = np.zeros((POLISH_TAIL_POINTS, N_RREC))
         status, t_end, _, n_tail = fly_to_speed_rot(t0, y0, th0, cmd, radii, mi.v_f, self.P, *self.arc_tables, y, rec)
         gain = y[6] - states[-1, S_M]

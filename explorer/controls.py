@@ -23,14 +23,14 @@ EXPANDED = ("options", "weights")              # open at start (with the active 
 TABLE_TITLES = {"options": "Mode and options", "weights": "Weights (shown normalised to sum 1)",
                 "alpha_program": "Alpha program (eq 9)", "constraints": "Constraints", "initial": "Initial conditions",
                 "final": "Target orbit", "constants": "Earth constants", "vehicle": "Vehicle", STAGE: "Stages",
-                "data": "Data files and dispersion factors", "model": "Dynamics model"}
+                schema.BOOSTER: "Strap-on boosters", "data": "Data files and dispersion factors", "model": "Dynamics model"}
 #: The Earth model and the orbit plane: a folder of their own at the top (open), out of their tables' folders.
 ORBIT_KEYS = ("model.dynamics", "final.inclination", "final.pass", "model.j2")
 ORBIT_TITLE = "Earth model and orbit plane"
 #: Fields shown as a slider although their schema spec is a number box (often moved, narrow range).
 SLIDER_KEYS = ("final.inclination",)
 #: Tables a vehicle file brings with it when picked in the dropdown (the rest are the user's settings).
-VEHICLE_TABLES = ("vehicle", STAGE, "initial", "final", "constants", "constraints", "alpha_program", "data", "model")
+VEHICLE_TABLES = ("vehicle", STAGE, schema.BOOSTER, "initial", "final", "constants", "constraints", "alpha_program", "data", "model")
 
 
 def vehicle_choices(extra: Path | None = None) -> dict[str, Path]:
@@ -152,18 +152,20 @@ class Controls:
         values = flat_values(p)
         active = mode_of(p)
         by_table: dict[str, list] = {}
-        specs_by_key = {s.key: s for s in schema.all_specs()}
+        # The start vehicle's stages and booster groups (a vehicle file of another shape is loaded whole).
+        shown_specs = schema.all_specs(len(p.vehicle.stages), len(p.vehicle.boosters))
+        specs_by_key = {s.key: s for s in shown_specs}
         with g.add_folder(ORBIT_TITLE, expand_by_default=True):
             for key in ORBIT_KEYS:
                 if key in specs_by_key:
                     self._add_field(specs_by_key[key], values, p)
             self.orbit_note = g.add_markdown("")
-        for s in schema.all_specs():
+        for s in shown_specs:
             if s.key in ORBIT_KEYS:
                 continue
             by_table.setdefault(s.key.split(".")[0], []).append(s)
         network_of = {m.settings: m for m in MODES.values()}
-        for table in (*FIRST_TABLES, *(t for t in by_table if t not in FIRST_TABLES)):
+        for table in (*(t for t in FIRST_TABLES if t in by_table), *(t for t in by_table if t not in FIRST_TABLES)):
             specs = by_table[table]
             mode = network_of.get(table)
             title = f"{mode.name}-mode network [{table}]" if mode else TABLE_TITLES.get(table, f"[{table}]")
@@ -172,8 +174,8 @@ class Controls:
                 if table == "vehicle":
                     self._build_vehicle_choice(p)
                 for s in specs:
-                    if table == STAGE and s.key.endswith(".name"):
-                        g.add_markdown(f"**stage {schema.stage_number(s.key)}**")
+                    if table in schema.ARRAYS and s.key.endswith(".name"):
+                        g.add_markdown(f"**{table} {schema.item_of(s.key)[1]}**")
                     self._add_field(s, values, p)
                 if table == "weights":
                     self.w_note = g.add_markdown("")

@@ -50,7 +50,8 @@ def certifiable(problem: Problem) -> str | None:
         return f"the {problem.options.mode} mode's chords are not flight"
     if problem.model.dynamics != "planar":
         return "the 3-D collocation takes about a minute: run `compare` for it"
-    return None
+    from .baselines.collocation import two_phase_reason
+    return two_phase_reason(problem)
 
 
 def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True, polish: bool = True,

@@ -11,7 +11,7 @@ from solver.model.constants import DEFAULT_GAMMA_TOLERANCE_RAD as TOL_GAMMA_RAD
 from solver.model.constants import DEFAULT_SPEED_TOLERANCE as TOL_V_REL
 from solver.baselines.fastsim import NR, R_M, R_R, R_STATUS, R_T, R_V, ST_TARGET, core_tables, rk4_program
 from solver.baselines.ga import bounds, fast_flight, fitness, run_ga
-from solver.model.params import pack
+from solver.model.params import P_T2, pack
 from solver.model.simulate import ProgramAlpha, fly
 
 DEG = math.pi / 180
@@ -59,7 +59,7 @@ def test_fast_rk4_matches_solve_ivp(prob):
     """The GA's fixed-step RK4 against solver.model.simulate.fly at rtol 1e-10, on a program that crosses t1."""
     x = np.array([8.0, 6.0 * DEG, 30.0, -3.0 * DEG])
     r, t, y, alpha, p2, P, tab = fast_flight(prob, x, dt=0.2)
-    fl = fly(p2, ProgramAlpha(P), 0.0, initial_state(p2), float(P[5]), stop_altitude=p2.target_altitude, P=P, tab=tab)
+    fl = fly(p2, ProgramAlpha(P), 0.0, initial_state(p2), float(P[P_T2]), stop_altitude=p2.target_altitude, P=P, tab=tab)
     assert fl.status in ("target_altitude", "ok")
     if int(r[R_STATUS]) == ST_TARGET:
         assert fl.status == "target_altitude"
@@ -83,7 +83,7 @@ def test_fast_rk4_stops_at_burnout_below_target(prob):
     rk4_program(P, initial_state(p2), 0.0, 0.2, p2.target_altitude, *core_tables(tab), np.empty(0), np.empty((0, 5)),
                 res)
     assert int(res[R_STATUS]) == 1
-    assert res[R_T] == pytest.approx(P[5])
+    assert res[R_T] == pytest.approx(P[P_T2])
     assert res[R_M] == pytest.approx(p2.vehicle.upper_mass + p2.vehicle.stages[1].inert_mass, abs=1e-6)
     f = fitness(p2, res[None, :])[0]
     assert f > 100.0 * (p2.target_altitude - (res[R_R] - p2.mission.R0)) / 1000.0
@@ -202,7 +202,7 @@ def _flight_dict(prob):
     """A trajectory dict shaped as Solution.trajectory (t, V, gamma, m, h, beta, alpha, theta): the problem's
     eq 9 program flown to h_f, standing in for a network solution."""
     P, tab = pack(prob)
-    fl = fly(prob, ProgramAlpha(P), 0.0, initial_state(prob), float(P[5]), stop_altitude=prob.target_altitude,
+    fl = fly(prob, ProgramAlpha(P), 0.0, initial_state(prob), float(P[P_T2]), stop_altitude=prob.target_altitude,
              P=P, tab=tab, max_step=1.0)
     return dict(t=fl.t, V=fl.y[:, 0], gamma=fl.y[:, 1], m=fl.y[:, 2], h=fl.h, beta=fl.y[:, 4], alpha=fl.alpha,
                 theta=fl.y[:, 1] + fl.alpha)

@@ -79,8 +79,8 @@ def test_every_schema_key_is_in_the_config_reference():
     rows = {m.group(1) for m in re.finditer(r"^\| `([^`]+)` \|", block, flags=re.M)}
     missing = []
     for key in schema.all_keys():
-        n = schema.stage_number(key)
-        shown = f"stage.N.{key.split('.')[2]}" if n is not None else key
+        it = schema.item_of(key)
+        shown = f"{it[0]}.N.{key.split('.')[2]}" if it is not None else key
         if shown not in rows:
             missing.append(shown)
     assert not missing, f"keys missing from the configuration reference: {missing}"

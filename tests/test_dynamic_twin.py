@@ -30,8 +30,8 @@ from scipy.integrate import solve_ivp
 
 from solver import default_problem
 from solver.network.solve import solve  # the network's own answer (solver.solve certifies it too)
-from solver.model.params import P_DROP1, P_MU, pack
-from solver.model.physics import atmosphere, eom, stage_at
+from solver.model.params import P_MU, pack
+from solver.model.physics import atmosphere, eom, phase_at
 from solver.network.modes.dynamic import DynamicModel
 from solver.network.modes.kernels_dynamic import (ARC_LANDED, FA_BETA, FA_GAMMA, FA_M, FA_QA_MAX, FA_R, FA_SAT_DOWN,
                                                    FA_SAT_UP, FA_STATUS, FA_STEPS, FA_T, FA_THETA, FA_V, LAND_TOL_M,
@@ -60,8 +60,7 @@ class Twin:
         self.R0 = mi.R0
         self.t1, self.t2 = mi.t0 + v.t1, mi.t0 + v.t2         # absolute stage times, from the Problem
         self.alpha_max, self.qa_max = c.alpha_max, c.q_alpha_max
-        self.drop = self.P[P_DROP1]
-        assert self.drop == v.stages[0].inert_mass
+        self.drop = v.stages[0].inert_mass   # from the Problem, not the phase table the kernels read
         self.theta_offset, self.drop_inert = theta_offset, drop_inert
 
     def q(self, V, r):
@@ -90,7 +89,7 @@ class Twin:
         land.terminal, land.direction = True, 1
         ends = [x for x in (self.t1, self.t2) if x > t] + [t + 2000.0]
         for te in ends:
-            stage = stage_at(0.5 * (t + te), self.P)
+            stage = phase_at(0.5 * (t + te), self.P)
             out = solve_ivp(self.rhs(theta, stage), (t, te), y, method="DOP853", rtol=TWIN_RTOL, atol=TWIN_ATOL,
                             max_step=TWIN_MAX_STEP, events=land)
             assert out.status >= 0, out.message
@@ -105,7 +104,7 @@ class Twin:
         """A state within millimetres of r_next moved onto it by one Euler step of the twin's eqs."""
         t, V, g, m, r, b = state
         tau = (r_next - r) / (V * math.sin(g))
-        d = self.rhs(theta, stage_at(t, self.P))(t, np.array([V, g, m, r, b]))
+        d = self.rhs(theta, phase_at(t, self.P))(t, np.array([V, g, m, r, b]))
         return (t + tau, V + tau * d[0], g + tau * d[1], m + tau * d[2], r_next, b + tau * d[4])
 
 

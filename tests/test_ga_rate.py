@@ -10,6 +10,7 @@ from solver.model.simulate import initial_state
 from solver.baselines.fastsim import R_MAXALPHA, R_MAXQA, R_MAXRATE, R_STATUS, R_T, R_V, ST_TARGET
 from solver.baselines.ga import flight, run_ga
 from solver.model.physics import alpha_program_v
+from solver.model.params import P_T2
 from solver.model.simulate import ProgramAlpha, fly
 
 DEG = math.pi / 180
@@ -78,7 +79,7 @@ def test_limit_off_reproduces_the_alpha_program_flight(prob_off):
         after = np.ones(fl.t.size, bool)
         after[np.flatnonzero(np.diff(fl.t) == 0) + 1] = False   # alpha_program_v(t1) is the left-hand value
         assert np.max(np.abs(fl.alpha - alpha_program_v(fl.t, P))[after]) < 0.05 * DEG
-        ref = fly(p2, ProgramAlpha(P), 0.0, initial_state(p2), float(P[5]), stop_altitude=p2.target_altitude,
+        ref = fly(p2, ProgramAlpha(P), 0.0, initial_state(p2), float(P[P_T2]), stop_altitude=p2.target_altitude,
                   P=P, tab=fl.tab)
         assert int(fl.res[R_STATUS]) == ST_TARGET and ref.status == "target_altitude"
         assert fl.res[R_T] == pytest.approx(ref.t[-1], abs=0.02)

@@ -13,21 +13,24 @@ from explorer.controls import Controls
 from explorer.problem_args import problem_from_args
 from solver import ProblemError, default_problem, flat_values, load_problem
 from solver.model import schema
-from solver.model.problem import _SECTIONS
+from solver.model.problem import _SECTIONS, Booster, Stage
 from solver.model.resources import DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
 from solver.network.modes import MODES, choices
 
-SPECS = schema.all_specs()
+SPECS = schema.all_specs(schema.DEFAULT_STAGES, schema.DEFAULT_BOOSTERS)   # the default vehicle's fields
+#: fields that cannot take any other value alone: a fairing's mass needs its jettison time; stage 1 has no coast
+#: before it (tests/test_vehicle_phases.py checks both errors)
+NOT_ALONE = {"vehicle.fairing_mass", "stage.1.coast_before"}
 DATA = {"data.aero_axial": DEFAULT_AXIAL, "data.aero_normal_slope": DEFAULT_NORMAL_SLOPE,
         "data.atmosphere": DEFAULT_ATMOSPHERE}
 
 
 def test_every_problem_field_has_one_spec():
     for section, cls in _SECTIONS.items():
-        attrs = {f.name for f in dataclasses.fields(cls)} - ({"stages"} if section == "vehicle" else set())
+        attrs = {f.name for f in dataclasses.fields(cls)} - ({"stages", "boosters"} if section == "vehicle" else set())
         assert attrs == {s.attr for s in schema.section_specs(section)}, section
-    stage_attrs = {f.name for f in dataclasses.fields(type(default_problem().vehicle.stages[0]))}
-    assert stage_attrs == {s.attr for s in schema.section_specs(schema.STAGE)}
+    for array, cls in ((schema.STAGE, Stage), (schema.BOOSTER, Booster)):
+        assert {f.name for f in dataclasses.fields(cls)} == {s.attr for s in schema.section_specs(array)}, array
     keys = [s.key for s in SPECS]
     assert len(keys) == len(set(keys))
 
@@ -115,7 +118,7 @@ def base():
     return flat_values(default_problem())
 
 
-@pytest.mark.parametrize("key", [s.key for s in SPECS])
+@pytest.mark.parametrize("key", [s.key for s in SPECS if s.key not in NOT_ALONE])
 def test_each_field_is_settable_from_toml_and_cli_alike(key, base, tmp_path):
     s = schema.spec(key)
     v = new_value(s, base[key], tmp_path)
@@ -175,6 +178,8 @@ def test_gui_has_every_field_with_the_schema_unit_and_range_and_sets_it(gui, bas
         if s.kind == "choice":
             assert tuple(f.handle.options) == choices(s)
     for s in SPECS:
+        if s.key in NOT_ALONE:
+            continue
         v = new_value(s, base[s.key], tmp_path)
         before = c.problem()
         c.set_values({s.key: v})

@@ -29,6 +29,7 @@ import numpy as np
 from ..model.params import pack
 from ..model.physics import atmosphere_v
 from ..model.problem import Problem
+from ..model.schema import ProblemError
 from ..model.simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, fly, initial_state
 from .common import resimulate_baseline, terminal_summary, trajectory_from_states
 
@@ -128,6 +129,23 @@ def casadi_tables(problem: Problem, aero_interp: str = AERO_SMOOTH):
     return dict(log_rho=f_lrho, log_p=f_lp, a_sound=f_a, C_L=f_cl, C_D=f_cd), check
 
 
+def two_phase_reason(problem: Problem) -> str | None:
+    """None when the collocation baselines can transcribe the vehicle (two burn phases: stage 1 from lift-off to
+    its separation, then the last stage to a free cutoff), else why not (one phrase)."""
+    ph = problem.vehicle.phases
+    if len(ph) != 2 or [p.stage for p in ph] != [1, 2]:
+        return f"the collocation transcribes two burn phases; this vehicle has {len(ph)}"
+    return None
+
+
+def require_two_phases(problem: Problem) -> None:
+    """ProblemError unless the collocation baselines can transcribe the vehicle (two_phase_reason)."""
+    why = two_phase_reason(problem)
+    if why is not None:
+        raise ProblemError("stage", "a vehicle of two stages without boosters, coasts or a fairing for the "
+                           "collocation baselines", len(problem.vehicle.phases), why)
+
+
 def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
     """CasADi functions of the smooth model: f(x_scaled, alpha, stage) -> dx/dt scaled, and q(x_scaled)."""
     import casadi as ca
@@ -135,7 +153,7 @@ def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
     tabs, check = casadi_tables(problem, aero_interp)
     f_lrho, f_lp, f_a, f_cl, f_cd = (tabs[k] for k in ("log_rho", "log_p", "a_sound", "C_L", "C_D"))
     v, mi = problem.vehicle, problem.mission
-    s1, s2 = v.stages
+    require_two_phases(problem)
     S, mu, R0 = v.reference_area, mi.mu, mi.R0
     xs = ca.MX.sym("x", 5)
     u = ca.MX.sym("alpha")
@@ -150,9 +168,9 @@ def build_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
     q = 0.5 * rho_ * V ** 2
     g = mu / r ** 2
     funcs = {}
-    for stage, st in ((1, s1), (2, s2)):
-        T = ca.fmax(st.vacuum_thrust - st.nozzle_exit_area * p_, 0.0)
-        md = st.mass_flow
+    for stage, ph in enumerate(v.phases, 1):
+        T = ca.fmax(ph.vacuum_thrust - ph.exit_area * p_, 0.0)
+        md = ph.mass_flow
         dV = (T * ca.cos(u) - q * S * CD) / m - g * ca.sin(gam)
         dg = (T * ca.sin(u) + q * S * CL) / (m * V) - (g / V - V / r) * ca.cos(gam)
         dx = ca.vertcat(dV, dg, -md, V * ca.sin(gam), V * ca.cos(gam) / r) / SCALE
@@ -263,7 +281,7 @@ class _NLP:
                 dur = self.t1 - self.t0
             else:
                 drop = np.zeros(nx)
-                drop[2] = v.stages[0].inert_mass / SCALE[2]
+                drop[2] = v.phases[0].drop / SCALE[2]
                 opti.subject_to(X[:, 0] == x_prev_end - drop)   # theta (and alpha) continuous across staging
                 dur = self.tf - self.t1
             hk = dur / n

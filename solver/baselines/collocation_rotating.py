@@ -39,8 +39,8 @@ from ..model.schema import ProblemError
 from ..model.simulate import ProgramAlpha, divergence
 from .collocation import (AERO_EXACT, AERO_SMOOTH, CONTINUATION, DEGREE, H_HI_M, H_LO_M, IPOPT_OPTIONS, MACH_TOP,
                           NETWORK_CONTINUATION, POLISH_IPOPT_OPTIONS, RATE_SCALE, THETA_LO, TIE_S, V_HI_M_S,
-                          CollocationResult, CollocationRun, _radau, casadi_tables, phase_values, set_phase_guess,
-                          solve_opti, track_attitude)
+                          CollocationResult, CollocationRun, _radau, casadi_tables, phase_values, require_two_phases,
+                          set_phase_guess, solve_opti, track_attitude)
 from .common import REFLIGHT_SAMPLE_S, terminal_summary
 
 log = logging.getLogger(__name__)
@@ -99,7 +99,7 @@ def _acceleration(ca, problem: Problem, stage: int, r, v, m, theta, t, n_e, rho,
     """(dv/dt (3), alpha_t, q) of rotating_eom.derivs_air as CasADi expressions (SI), the air given: rho (data.
     density_scale applied), p, a_snd at the state; n_e the launch plane's unit normal in ECEF."""
     mi, veh = problem.mission, problem.vehicle
-    st = veh.stages[stage - 1]
+    ph = veh.phases[stage - 1]
     w_e = mi.omega_e
     rn = ca.norm_2(r)
     u = r / rn
@@ -121,7 +121,7 @@ def _acceleration(ca, problem: Problem, stage: int, r, v, m, theta, t, n_e, rho,
     mach = ca.fmin(vrel / a_snd, MACH_TOP - 1e-6)
     am = ca.vertcat(alpha_t, mach)
     qs = q * veh.reference_area
-    thrust = ca.fmax(st.vacuum_thrust - st.nozzle_exit_area * p, 0.0)
+    thrust = ca.fmax(ph.vacuum_thrust - ph.exit_area * p, 0.0)
     acc = (thrust * b - qs * f_cd(am) * ev + qs * f_cl(am) * pv / sb) / m
     # gravity: -mu r / |r|^3, plus J2 (rotating_eom.gravity)
     mu, R0 = mi.mu, mi.R0
@@ -148,7 +148,7 @@ def rhs_with_air(problem: Problem, stage: int, aero_interp: str = AERO_EXACT):
     y, th, t, ne = ca.MX.sym("y", 7), ca.MX.sym("theta"), ca.MX.sym("t"), ca.MX.sym("n_e", 3)
     rho, p, a = ca.MX.sym("rho"), ca.MX.sym("p"), ca.MX.sym("a")
     dv = _acceleration(ca, problem, stage, y[:3], y[3:6], y[6], th, t, ne, rho, p, a, tabs["C_L"], tabs["C_D"])[0]
-    md = problem.vehicle.stages[stage - 1].mass_flow
+    md = problem.vehicle.phases[stage - 1].mass_flow
     return ca.Function(f"rot_rhs_air{stage}", [y, th, t, ne, rho, p, a], [ca.vertcat(y[3:6], dv, -md)])
 
 
@@ -156,6 +156,7 @@ def build_rotating_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
     """({stage: Function f(x (8, scaled), t, n_E (3)) -> (dx/dt scaled (7: r, v, m), alpha_t (smoothed), q, h,
     the alpha_max cone (>= 0 inside))}, model check): the smooth model (casadi_tables' atmosphere and aero)."""
     import casadi as ca
+    require_two_phases(problem)
     tabs, check = casadi_tables(problem, aero_interp)
     xs, t, ne = ca.MX.sym("x", N_X), ca.MX.sym("t"), ca.MX.sym("n_e", 3)
     x = xs * SCALE
@@ -166,7 +167,7 @@ def build_rotating_model(problem: Problem, aero_interp: str = AERO_SMOOTH):
     for stage in (1, 2):
         dv, _, q, alpha_path, cone = _acceleration(ca, problem, stage, r, v, m, th, t, ne, rho, p, a, tabs["C_L"],
                                                    tabs["C_D"])
-        md = problem.vehicle.stages[stage - 1].mass_flow
+        md = problem.vehicle.phases[stage - 1].mass_flow
         dx = ca.vertcat(v, dv, -md) / SCALE[:7]
         funcs[stage] = ca.Function(f"rot_f{stage}", [xs, t, ne], [dx, alpha_path, q, hh, cone])
     return funcs, check
@@ -283,7 +284,7 @@ class _RotatingNLP:
                 a, b = self.t0, self.t1
             else:
                 drop = np.zeros(N_X)
-                drop[6] = v.stages[0].inert_mass / M_SCALE_KG
+                drop[6] = v.phases[0].drop / M_SCALE_KG
                 opti.subject_to(X[:, 0] == x_prev_end - drop)   # r, v, theta continuous across staging
                 a, b = self.t1, self.tf
             s = self.frac[ph]
@@ -353,7 +354,7 @@ def _guess_from_flight(nlp: _RotatingNLP, t_fl, Y_fl, theta_fl, tf: float, az: f
     tf, the mass from the constant mass flows, theta tracking the flight's within the rate limit."""
     prob = nlp.problem
     v = prob.vehicle
-    s1, s2 = v.stages
+    p1, p2 = v.phases
     t_fl, Y_fl, theta_fl = np.asarray(t_fl, float), np.asarray(Y_fl, float), np.asarray(theta_fl, float)
     X, U = [], []
     theta0 = prob.mission.gamma0
@@ -361,9 +362,9 @@ def _guess_from_flight(nlp: _RotatingNLP, t_fl, Y_fl, theta_fl, tf: float, az: f
         tq = nlp.t1 + (t - nlp.t1) * (t_fl[-1] - nlp.t1) / (tf - nlp.t1) if ph == 1 and t_fl[-1] > nlp.t1 else t
         Xi = np.vstack([np.interp(tq, t_fl, Y_fl[:, i]) for i in range(6)] + [np.zeros_like(t), np.zeros_like(t)])
         if ph == 0:
-            Xi[6] = v.liftoff_mass - s1.mass_flow * (t - nlp.t0)
+            Xi[6] = v.liftoff_mass - p1.mass_flow * (t - nlp.t0)
         else:
-            Xi[6] = v.liftoff_mass - s1.mass_flow * (nlp.t1 - nlp.t0) - s1.inert_mass - s2.mass_flow * (t - nlp.t1)
+            Xi[6] = v.liftoff_mass - p1.mass_flow * (nlp.t1 - nlp.t0) - p1.drop - p2.mass_flow * (t - nlp.t1)
         n = nlp.n[ph]
         starts = np.arange(n) * (DEGREE + 1)
         edges = np.append(t[starts], t[-1])

@@ -6,7 +6,8 @@ import math
 import numpy as np
 
 from ..model.constants import TARGET_ALTITUDE_TOLERANCE_M
-from ..model.params import P_T1, P_T2, pack
+from ..model.params import pack
+from ..model.physics import event_times
 from ..model.problem import Problem
 from ..model.simulate import divergence, flight_arrays, fly
 from ..model.trajectory import build_trajectory, stage2_propellant_left
@@ -56,9 +57,9 @@ def terminal_summary(problem: Problem, traj: dict) -> dict:
 
 
 def safe_t_eval(te, control, P, t_start: float, t_end: float) -> np.ndarray:
-    """t_eval for solver.simulate.fly: the given times plus every break (t1, t2, control switches) inside
-    (t_start, t_end] and t_end itself, so the re-flight is sampled at the control switches and the end."""
-    br = np.concatenate([np.asarray(te, float), np.asarray(control.breaks, float), [P[P_T1], P[P_T2], t_end]])
+    """t_eval for solver.simulate.fly: the given times plus every break (the staging events, control switches)
+    inside (t_start, t_end] and t_end itself, so the re-flight is sampled at the control switches and the end."""
+    br = np.concatenate([np.asarray(te, float), np.asarray(control.breaks, float), event_times(P), [t_end]])
     br = np.unique(br)
     return br[(br > t_start) & (br <= t_end)]
 

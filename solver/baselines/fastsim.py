@@ -9,8 +9,8 @@ the alpha or q*alpha limits (the GA penalises q*alpha instead). With the limit o
 follows the command and jumps with eq 9 at t1, so the flight is the plain alpha program's to the RK4's
 accuracy.
 
-The steps are aligned to the program's t0 (its kink), t1 (the stage-1 inert mass is dropped there, and
-eq 9 jumps) and t2 (burnout), so no step crosses a discontinuity. The flight stops at the first upward
+The steps are aligned to the program's t0 (its kink) and the staging events (an inert mass is dropped there;
+eq 9 jumps at t1, stage 1's separation; the last burnout ends the flight), so no step crosses a discontinuity. The flight stops at the first upward
 crossing of `h_stop` (found to RK4 accuracy by regula falsi on a partial step along the same attitude
 line), at impact (h < -1 m), at V <= 1 m/s or at t2. The tight-tolerance solve_ivp re-simulation in
 solver.simulate is the reference; the GA's best is re-flown there with the same attitude
@@ -24,8 +24,8 @@ import numpy as np
 from numba import njit
 
 from ..model.constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
-from ..model.params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_DROP1, P_R0, P_RATE, P_RHO_SCALE, P_T1, P_T2
-from ..model.physics import alpha_program, atmosphere, eom, stage_at
+from ..model.params import P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_R0, P_RATE, P_RHO_SCALE, P_T1, P_T2
+from ..model.physics import alpha_program, atmosphere, eom, event_at, event_drop, phase_at, segment_edges
 from ..model.program import ST_BURNOUT, ST_IMPACT, ST_STALLED, ST_TARGET
 
 
@@ -103,8 +103,8 @@ def rk4_program(P, y0, t_start, dt_max, h_stop, atm_h, atm_t, atm_logp, atm_logr
     command. Fills res (NR values); returns the number of rows written to rec_t / rec_y (pass arrays of
     length 0 to record nothing; rec_y with 6 columns also gets theta).
 
-    The rows are the start, every step end and, when the flight passes t1, a second row at t1 with the
-    stage-1 inert mass dropped (and, with the rate limit off, theta on eq 9's right-hand limit there).
+    The rows are the start, every step end and, at each staging event the flight passes, a second row with the
+    inert mass dropped (and at t1, with the rate limit off, theta on eq 9's right-hand limit there).
     """
     R0 = P[P_R0]
     t1, t2 = P[P_T1], P[P_T2]
@@ -124,26 +124,22 @@ def rk4_program(P, y0, t_start, dt_max, h_stop, atm_h, atm_t, atm_logp, atm_logr
     status = ST_BURNOUT
     done = False
     t0 = P[P_AP_T0]
-    for seg in range(3):
-        # [t_start, t0] (vertical rise), [t0, t1] (the stage-1 hump), [t1, t2]; eq 9 kinks at t0 and jumps at t1.
-        if seg == 0:
-            a_seg, b_seg = t_start, min(t0, t1)
-        elif seg == 1:
-            a_seg, b_seg = max(t_start, t0), t1
-        else:
-            a_seg, b_seg = max(t_start, t1), t2
-        if b_seg <= a_seg:
-            continue
-        if seg == 2 and t_start < t1:
-            y[2] -= P[P_DROP1]
-            if math.isinf(rate):
+    # Segments [t_start, t0] (vertical rise), [t0, t1] (the stage-1 hump), [t1, t2], and cut at every other staging
+    # event; eq 9 kinks at t0 and jumps at t1.
+    edges = segment_edges(t_start, t2, t0, P)
+    for seg in range(edges.shape[0] - 1):
+        a_seg, b_seg = edges[seg], edges[seg + 1]
+        ev = event_at(a_seg, P) if seg > 0 else -1
+        if ev >= 0:
+            y[2] -= event_drop(ev, P)
+            if a_seg == t1 and math.isinf(rate):
                 # No rate limit: the attitude follows eq 9's jump at t1 (the stage-2 branch's right-hand limit).
                 th_jump = y[1] + alpha_program(t1 + 1e-9 * max(1.0, abs(t1)), P)
                 if th_jump != th:
                     maxw = math.inf
                 th = th_jump
             n = _record(n, nrec, t, y, th, rec_t, rec_y)
-        stage = stage_at(0.5 * (a_seg + b_seg), P)
+        stage = phase_at(0.5 * (a_seg + b_seg), P)
         nstep = int(math.ceil((b_seg - a_seg) / dt_max - 1e-9))
         dt = (b_seg - a_seg) / nstep
         dg_prev = math.nan
@@ -151,7 +147,7 @@ def rk4_program(P, y0, t_start, dt_max, h_stop, atm_h, atm_t, atm_logp, atm_logr
         a_now = alpha_program(a_seg + 1e-9 * max(1.0, abs(a_seg)), P)   # right-hand limit at t1
         for j in range(nstep):
             t = a_seg + j * dt
-            tn = b_seg if j == nstep - 1 else a_seg + (j + 1) * dt   # exactly t1 / t2 at the segment's end
+            tn = b_seg if j == nstep - 1 else a_seg + (j + 1) * dt   # exactly the event at the segment's end
             d = eom(0.0, y[0], y[1], y[2], y[3], th - y[1], stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am,
                     acl, acd)
             for i in range(5):

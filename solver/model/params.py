@@ -9,51 +9,56 @@ from . import rotating
 from .problem import Problem
 
 # Indices into the packed parameter vector P.
-P_R0 = 0          # m, Earth radius
-P_MU = 1          # m^3/s^2, g0 R0^2
-P_G0 = 2          # m/s^2
-P_S = 3           # m^2, reference area
-P_T1 = 4          # s, stage-1 burnout (absolute time)
-P_T2 = 5          # s, stage-2 burnout (absolute time)
-P_TVAC1 = 6       # N
-P_TVAC2 = 7       # N
-P_AE1 = 8         # m^2
-P_AE2 = 9         # m^2
-P_MDOT1 = 10      # kg/s
-P_MDOT2 = 11      # kg/s
-P_DROP1 = 12      # kg, stage-1 inert mass dropped at t1
-P_QAMAX = 13      # Pa rad
-P_AMAX = 14       # rad
-P_AP_T0 = 15      # s, eq 9 t0 (absolute)
-P_AP_A1 = 16      # rad
-P_AP_TAU = 17     # s, 1/a
-P_AP_A2 = 18      # rad
-P_VF = 19         # m/s
-P_GF = 20         # rad
-P_RF = 21         # m, top-layer radius
-P_WT = 22
-P_WV = 23
-P_WG = 24
-P_TRIM = 25       # 1.0 if enforce_trim
-P_DTMAX = 26      # s, dynamic-mode RK4 step
-P_AERO_SCALE = 27  # 1.0 normally; 0.0 switches aerodynamic forces off (vacuum tests)
-P_THRUST_SCALE = 28  # 1.0 normally; 0.0 switches thrust off (coast tests)
-P_M_BURNOUT2 = 29  # kg, mass at stage-2 burnout (upper mass + stage-2 inert)
-P_FA_H0 = 30      # m, first altitude of the fast atmosphere table
-P_FA_DH = 31      # m, its spacing
-P_DTMAX_HIGH = 32  # s, dynamic-mode RK4 step above P_H_HIGH
-P_H_HIGH = 33     # m, altitude above which the long step applies
-P_RATE = 34      # rad/s, pitch-rate limit; inf when off
-P_HOLD_END = 35  # s, dynamic: the attitude is held until this time (vertical rise); -inf when off
-P_RHO_SCALE = 36  # -, data.density_scale: multiplies the air density wherever the dynamics use it
+P_R0 = 0           # m, Earth radius
+P_MU = 1           # m^3/s^2, g0 R0^2
+P_G0 = 2           # m/s^2
+P_S = 3            # m^2, reference area
+P_T1 = 4           # s, stage-1 burnout and separation (absolute time)
+P_T2 = 5           # s, the last burnout (absolute time)
+P_QAMAX = 6        # Pa rad
+P_AMAX = 7         # rad
+P_AP_T0 = 8        # s, eq 9 t0 (absolute)
+P_AP_A1 = 9        # rad
+P_AP_TAU = 10      # s, 1/a
+P_AP_A2 = 11       # rad
+P_VF = 12          # m/s
+P_GF = 13          # rad
+P_RF = 14          # m, top-layer radius
+P_WT = 15
+P_WV = 16
+P_WG = 17
+P_TRIM = 18        # 1.0 if enforce_trim
+P_DTMAX = 19       # s, dynamic-mode RK4 step
+P_AERO_SCALE = 20  # 1.0 normally; 0.0 switches aerodynamic forces off (vacuum tests)
+P_THRUST_SCALE = 21  # 1.0 normally; 0.0 switches thrust off (coast tests)
+P_M_BURNOUT2 = 22  # kg, mass at the last burnout (upper mass + last stage's inert)
+P_FA_H0 = 23       # m, first altitude of the fast atmosphere table
+P_FA_DH = 24       # m, its spacing
+P_DTMAX_HIGH = 25  # s, dynamic-mode RK4 step above P_H_HIGH
+P_H_HIGH = 26      # m, altitude above which the long step applies
+P_RATE = 27        # rad/s, pitch-rate limit; inf when off
+P_HOLD_END = 28    # s, dynamic: the attitude is held until this time (vertical rise); -inf when off
+P_RHO_SCALE = 29   # -, data.density_scale: multiplies the air density wherever the dynamics use it
 # The rotating-Earth 3-DOF model (solver.model.rotating_eom); the planar kernels never read these.
-P_OMEGA = 37      # rad/s, the Earth's rotation rate omega_E
-P_J2 = 38         # -, J2 coefficient of the gravity; 0 when off (model.j2 false, or the planar model)
-P_LPN_X = 39      # -, unit normal of the Earth-fixed launch plane, ECEF x (rotating model; 0 for planar)
-P_LPN_Y = 40      # -, its y
-P_LPN_Z = 41      # -, its z
-P_T_LIFT = 42     # s, lift-off time, when ECI and ECEF coincide
-N_PARAMS = 43
+P_OMEGA = 30       # rad/s, the Earth's rotation rate omega_E
+P_J2 = 31          # -, J2 coefficient of the gravity; 0 when off (model.j2 false, or the planar model)
+P_LPN_X = 32       # -, unit normal of the Earth-fixed launch plane, ECEF x (rotating model; 0 for planar)
+P_LPN_Y = 33       # -, its y
+P_LPN_Z = 34       # -, its z
+P_T_LIFT = 35      # s, lift-off time, when ECI and ECEF coincide
+N_PARAMS = 36
+
+# The phase table (solver.model.phases), after the fixed slots: P[P_N_PHASES] phases, then one row of PH_WIDTH
+# values each from P_PHASES, in time order. Phase k (from 1) burns over (t_end of k-1, t_end of k].
+P_N_PHASES = N_PARAMS
+P_PHASES = N_PARAMS + 1
+PH_T_END = 0      # s, absolute time the phase ends
+PH_TVAC = 1       # N, vacuum thrust of the motors burning
+PH_AE = 2         # m^2, their nozzle exit area
+PH_MDOT = 3       # kg/s, their mass flow
+PH_DROP = 4       # kg, inert mass jettisoned at t_end
+PH_STAGE = 5      # the stage in series burning (1-based), 0 in a coast
+PH_WIDTH = 6
 
 FAST_ATM_H0_M = -1000.0       # m
 FAST_ATM_DH_M = 25.0          # m; log-linear interpolation error ~2e-6 relative (scale height >= 6 km)
@@ -74,18 +79,20 @@ class Tables(NamedTuple):
 
 def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     v, mi, c, ap, w = problem.vehicle, problem.mission, problem.constraints, problem.alpha_program, problem.weights
-    s1, s2 = v.stages
-    P = np.zeros(N_PARAMS)
+    phases = v.phases
+    P = np.zeros(P_PHASES + PH_WIDTH * len(phases))
     P[P_R0] = mi.R0
     P[P_MU] = mi.mu
     P[P_G0] = mi.g0
     P[P_S] = v.reference_area
     P[P_T1] = mi.t0 + v.t1
     P[P_T2] = mi.t0 + v.t2
-    P[P_TVAC1], P[P_TVAC2] = s1.vacuum_thrust, s2.vacuum_thrust
-    P[P_AE1], P[P_AE2] = s1.nozzle_exit_area, s2.nozzle_exit_area
-    P[P_MDOT1], P[P_MDOT2] = s1.mass_flow, s2.mass_flow
-    P[P_DROP1] = s1.inert_mass
+    P[P_N_PHASES] = len(phases)
+    for k, ph in enumerate(phases):
+        row = P_PHASES + PH_WIDTH * k
+        P[row + PH_T_END] = mi.t0 + ph.t_end
+        P[row + PH_TVAC], P[row + PH_AE], P[row + PH_MDOT] = ph.vacuum_thrust, ph.exit_area, ph.mass_flow
+        P[row + PH_DROP], P[row + PH_STAGE] = ph.drop, ph.stage
     P[P_QAMAX] = c.q_alpha_max
     P[P_AMAX] = c.alpha_max
     P[P_AP_T0] = mi.t0 + ap.vertical_time
@@ -105,7 +112,7 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     P[P_AERO_SCALE] = 1.0
     P[P_THRUST_SCALE] = 1.0
     P[P_RHO_SCALE] = problem.data.density_scale
-    P[P_M_BURNOUT2] = v.upper_mass + s2.inert_mass
+    P[P_M_BURNOUT2] = v.burnout_mass
     P[P_FA_H0] = FAST_ATM_H0_M
     P[P_FA_DH] = FAST_ATM_DH_M
     P[P_OMEGA] = mi.omega_e

@@ -1,4 +1,4 @@
-"""Atmosphere, aerodynamics, thrust, staging, the alpha program and eqs 1-5, callable from Numba.
+"""Atmosphere, aerodynamics, thrust, the staging events of the phase table, the alpha program and eqs 1-5, callable from Numba.
 
 Scalar `@njit` functions take the packed parameter vector P and the table arrays (see params.py).
 The `*_v` functions are vectorised versions for analysis.
@@ -15,9 +15,9 @@ import numpy as np
 from numba import njit
 
 from .constants import GAMMA_AIR, G0_M_S2, NUMBA_OPTS, P_SEA_LEVEL_PA, R_AIR_J_KG_K, R_EARTH_GEOPOT_M, T_SEA_LEVEL_K
-from .params import (P_AE1, P_AE2, P_AERO_SCALE, P_AMAX, P_FA_DH, P_FA_H0, P_QAMAX, P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_MDOT1, P_MDOT2, P_MU,
-                     P_R0, P_RHO_SCALE, P_S, P_T1, P_T2, P_THRUST_SCALE, P_TVAC1, P_TVAC2, FAST_ATM_DH_M, FAST_ATM_H0_M,
-                     FAST_ATM_TOP_M, Tables, pack)
+from .params import (P_AERO_SCALE, P_AMAX, P_FA_DH, P_FA_H0, P_QAMAX, P_AP_A1, P_AP_A2, P_AP_T0, P_AP_TAU, P_MU,
+                     P_N_PHASES, P_PHASES, P_R0, P_RHO_SCALE, P_S, P_T1, P_THRUST_SCALE, PH_AE, PH_DROP, PH_MDOT,
+                     PH_STAGE, PH_T_END, PH_TVAC, PH_WIDTH, FAST_ATM_DH_M, FAST_ATM_H0_M, FAST_ATM_TOP_M, Tables, pack)
 
 # U.S. 1976, geopotential layer bases (m) and lapse rates (K/m) up to 84.852 km (= 86 km geometric).
 _HB = np.array([0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0, 84852.0])
@@ -145,30 +145,116 @@ def invert_cl(cl, mach, aero_alpha, aero_mach, aero_cl):
 
 
 @njit(**NUMBA_OPTS)
-def stage_at(t, P):
-    """1 while stage 1 burns (t <= t1), 2 while stage 2 burns (t1 < t <= t2), 0 after burnout."""
-    if t <= P[P_T1]:
-        return 1
-    if t <= P[P_T2]:
-        return 2
+def phase_at(t, P):
+    """The burn phase at time t, from 1 (phase k over (t_end of k-1, t_end of k]); 0 after the last burnout."""
+    for k in range(int(P[P_N_PHASES])):
+        if t <= P[P_PHASES + PH_WIDTH * k + PH_T_END]:
+            return k + 1
     return 0
 
 
 @njit(**NUMBA_OPTS)
-def thrust_mdot(stage, p_amb, P):
-    """(thrust N, mass flow kg/s) of a stage at ambient pressure p_amb (eq 7)."""
-    if stage == 1:
-        t = P[P_TVAC1] - P[P_AE1] * p_amb
-        md = P[P_MDOT1]
-    elif stage == 2:
-        t = P[P_TVAC2] - P[P_AE2] * p_amb
-        md = P[P_MDOT2]
-    else:
+def phase_from(t, P):
+    """The burn phase from time t on (left-closed: phase k over [t_end of k-1, t_end of k)); 0 after the last
+    burnout. The paper mode's arcs take their thrust so (a node exactly at an event burns the next phase)."""
+    for k in range(int(P[P_N_PHASES])):
+        if t < P[P_PHASES + PH_WIDTH * k + PH_T_END]:
+            return k + 1
+    return 0
+
+
+@njit(**NUMBA_OPTS)
+def thrust_mdot(phase, p_amb, P):
+    """(thrust N, mass flow kg/s) of a phase's motors at ambient pressure p_amb (eq 7); nothing in phase 0."""
+    if phase <= 0:
         return 0.0, 0.0
+    row = P_PHASES + PH_WIDTH * (phase - 1)
+    t = P[row + PH_TVAC] - P[row + PH_AE] * p_amb
+    md = P[row + PH_MDOT]
     if t < 0.0:
         t = 0.0
     s = P[P_THRUST_SCALE]
     return t * s, md * s
+
+
+@njit(**NUMBA_OPTS)
+def event_time(k, P):
+    """s, the end of phase k + 1 (event k, from 0): a staging event."""
+    return P[P_PHASES + PH_WIDTH * k + PH_T_END]
+
+
+@njit(**NUMBA_OPTS)
+def event_drop(k, P):
+    """kg, the inert mass jettisoned at event k."""
+    return P[P_PHASES + PH_WIDTH * k + PH_DROP]
+
+
+@njit(**NUMBA_OPTS)
+def cut_at_event(t, dt, P):
+    """A forward step from t of dt, cut at the first staging event strictly inside it: (dt, event or -1).
+    Every integrator takes its steps so: the thrust changes and the mass drops at an event, never inside a step."""
+    for k in range(int(P[P_N_PHASES])):
+        te = P[P_PHASES + PH_WIDTH * k + PH_T_END]
+        if t < te < t + dt:
+            return te - t, k
+    return dt, -1
+
+
+@njit(**NUMBA_OPTS)
+def steps_back_over_event(t, dt, P):
+    """True if the step back from t by dt < 0 would undo a staging event (t + dt < t_event <= t)."""
+    for k in range(int(P[P_N_PHASES])):
+        te = P[P_PHASES + PH_WIDTH * k + PH_T_END]
+        if t + dt < te <= t:
+            return True
+    return False
+
+
+@njit(**NUMBA_OPTS)
+def event_at(t, P):
+    """The staging event at exactly time t, or -1."""
+    for k in range(int(P[P_N_PHASES])):
+        if P[P_PHASES + PH_WIDTH * k + PH_T_END] == t:
+            return k
+    return -1
+
+
+@njit(**NUMBA_OPTS)
+def segment_edges(t_start, t_end, t_break, P):
+    """t_start, t_break (a control's kink) and the staging events strictly between, and t_end, ascending: the
+    segments a fixed-step integrator flies, so that no step crosses a discontinuity."""
+    n = int(P[P_N_PHASES])
+    e = np.empty(n + 3)
+    e[0] = t_start
+    m = 1
+    if t_start < t_break < t_end:
+        e[m] = t_break
+        m += 1
+    for k in range(n):
+        te = P[P_PHASES + PH_WIDTH * k + PH_T_END]
+        if t_start < te < t_end:
+            e[m] = te
+            m += 1
+    e[m] = t_end
+    return np.unique(e[:m + 1])
+
+
+def event_times(P) -> np.ndarray:
+    """s, the staging events (absolute), in time order: the phases' ends."""
+    n = int(P[P_N_PHASES])
+    return P[P_PHASES + PH_T_END:P_PHASES + PH_WIDTH * n:PH_WIDTH].copy()
+
+
+def event_drops(P) -> np.ndarray:
+    """kg, the inert mass jettisoned at each staging event."""
+    n = int(P[P_N_PHASES])
+    return P[P_PHASES + PH_DROP:P_PHASES + PH_WIDTH * n:PH_WIDTH].copy()
+
+
+def phase_stages(P) -> np.ndarray:
+    """The stage in series burning in each phase (0 in a coast)."""
+    n = int(P[P_N_PHASES])
+    return P[P_PHASES + PH_STAGE:P_PHASES + PH_WIDTH * n:PH_WIDTH].astype(np.int64)
 
 
 @njit(**NUMBA_OPTS)
@@ -186,11 +272,11 @@ def alpha_program(t, P):
 
 
 @njit(**NUMBA_OPTS)
-def _eom_core(V, gamma, m, r, alpha, stage, rho, p, a_snd, P, aero_alpha, aero_mach, aero_cl, aero_cd):
+def _eom_core(V, gamma, m, r, alpha, phase, rho, p, a_snd, P, aero_alpha, aero_mach, aero_cl, aero_cd):
     q = 0.5 * rho * V * V
     cl, cd = aero_coeffs(alpha, V / a_snd, aero_alpha, aero_mach, aero_cl, aero_cd)
     qs = q * P[P_S] * P[P_AERO_SCALE]
-    T, md = thrust_mdot(stage, p, P)
+    T, md = thrust_mdot(phase, p, P)
     g = P[P_MU] / (r * r)
     sg, cg = math.sin(gamma), math.cos(gamma)
     dV = (T * math.cos(alpha) - qs * cd) / m - g * sg
@@ -199,11 +285,11 @@ def _eom_core(V, gamma, m, r, alpha, stage, rho, p, a_snd, P, aero_alpha, aero_m
 
 
 @njit(**NUMBA_OPTS)
-def eom(t, V, gamma, m, r, alpha, stage, P, atm_h, atm_t, atm_logp, atm_logrho,
+def eom(t, V, gamma, m, r, alpha, phase, P, atm_h, atm_t, atm_logp, atm_logrho,
         aero_alpha, aero_mach, aero_cl, aero_cd):
-    """Eqs 1-5: (dV, dgamma, dm, dr, dbeta) per second, with alpha held and the stage given."""
+    """Eqs 1-5: (dV, dgamma, dm, dr, dbeta) per second, with alpha held and the burn phase given (phase_at)."""
     rho, p, a_snd, _ = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)
-    return _eom_core(V, gamma, m, r, alpha, stage, rho * P[P_RHO_SCALE], p, a_snd, P, aero_alpha, aero_mach, aero_cl,
+    return _eom_core(V, gamma, m, r, alpha, phase, rho * P[P_RHO_SCALE], p, a_snd, P, aero_alpha, aero_mach, aero_cl,
                      aero_cd)
 
 
@@ -258,13 +344,13 @@ def atmosphere_fast(h, P, fast_atm):
 
 
 @njit(**NUMBA_OPTS)
-def eom_saturated(t, V, gamma, m, r, alpha_cmd, stage, P, fast_atm, aero_alpha, aero_mach, aero_cl, aero_cd):
+def eom_saturated(t, V, gamma, m, r, alpha_cmd, phase, P, fast_atm, aero_alpha, aero_mach, aero_cl, aero_cd):
     """Eqs 1-5 with the commanded alpha clipped at the q*alpha boundary; also returns (alpha used, q)."""
     rho, p, a_snd = atmosphere_fast(r - P[P_R0], P, fast_atm)   # rho already scaled
     q = 0.5 * rho * V * V
     lim = saturation_limit(q, P)
     alpha = min(max(alpha_cmd, -lim), lim)
-    dV, dg, dm, dr, db = _eom_core(V, gamma, m, r, alpha, stage, rho, p, a_snd, P, aero_alpha, aero_mach,
+    dV, dg, dm, dr, db = _eom_core(V, gamma, m, r, alpha, phase, rho, p, a_snd, P, aero_alpha, aero_mach,
                                    aero_cl, aero_cd)
     return dV, dg, dm, dr, db, alpha, q
 
@@ -325,9 +411,16 @@ def alpha_program_v(t, P):
     return np.array([alpha_program(x, P) for x in t.ravel()]).reshape(t.shape)
 
 
-def stage_v(t, P):
+def phase_v(t, P):
+    """The burn phase (phase_at) at times t."""
     t = np.atleast_1d(np.asarray(t, np.float64))
-    return np.array([stage_at(x, P) for x in t.ravel()], dtype=np.int64).reshape(t.shape)
+    return np.array([phase_at(x, P) for x in t.ravel()], dtype=np.int64).reshape(t.shape)
+
+
+def stage_v(t, P):
+    """The stage in series burning at times t (0 in a coast and after the last burnout)."""
+    ph = phase_v(t, P)
+    return np.where(ph > 0, np.concatenate([[0], phase_stages(P)])[ph], 0)
 
 
 def flight_quantities(problem, t, h, V, gamma, m, alpha):
@@ -339,10 +432,8 @@ def flight_quantities(problem, t, h, V, gamma, m, alpha):
     q = 0.5 * rho * V ** 2
     mach = V / a
     cl, cd = aero_v(alpha, mach, tab)
+    ph = phase_v(t, P)
+    thrust = np.array([thrust_mdot(k, pk, P)[0] for k, pk in zip(ph, p)])
     st = stage_v(t, P)
-    thrust = np.zeros_like(q)
-    for s, tv, ae in ((1, P[P_TVAC1], P[P_AE1]), (2, P[P_TVAC2], P[P_AE2])):
-        sel = st == s
-        thrust[sel] = np.maximum(tv - ae * p[sel], 0.0)
     S = P[P_S]
     return dict(q=q, mach=mach, thrust=thrust, drag=q * S * cd, lift=q * S * cl, q_alpha=q * alpha, stage=st)

@@ -19,9 +19,10 @@ from .constants import (DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, DE
                         R0_EARTH_M)
 from .files import FileError, check_column, parse_toml, read_csv, read_text, toml_line, where
 from .resources import DATA_FOLDERS, DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
-from .schema import STAGE, Described, ProblemError, UnknownKey, validate
+from .phases import LIFTOFF, Motor, Phase, compile_phases
+from .schema import BOOSTER, STAGE, Described, ProblemError, UnknownKey, validate
 
-__all__ = ["AeroTables", "AlphaProgram", "AtmosphereTable", "Constraints", "DataFiles", "DynamicSettings", "Grid",
+__all__ = ["AeroTables", "AlphaProgram", "Booster", "Phase", "AtmosphereTable", "Constraints", "DataFiles", "DynamicSettings", "Grid",
            "Mission", "ModelOptions", "Options", "Problem", "ProblemError", "Stage", "Vehicle", "Weights",
            "build_problem", "check_data_path", "default_problem", "flat_values", "load_problem"]
 
@@ -33,13 +34,14 @@ MIN_CLIMB_M = 100.0
 
 @dataclass(frozen=True)
 class Stage:
-    """One solid stage with constant mass flow. Checked by the Vehicle that holds it (it knows the number)."""
+    """One stage in series with constant mass flow. Checked by the Vehicle that holds it (it knows the number)."""
     name: str
     propellant_mass: float      #: kg
-    inert_mass: float           #: kg, dropped at burnout (stage 1)
+    inert_mass: float           #: kg, dropped at burnout (every stage but the last)
     vacuum_thrust: float        #: N
     vacuum_isp: float           #: s
     nozzle_exit_area: float     #: m^2; T = T_vac - A_e P(h)
+    coast_before: float = 0.0   #: s, a coast from the previous stage's burnout to this stage's ignition
 
     @property
     def mass_flow(self) -> float:
@@ -51,21 +53,69 @@ class Stage:
         """s."""
         return self.propellant_mass / self.mass_flow
 
+    def motor(self, key: str) -> Motor:
+        return Motor(self.name, key, self.vacuum_thrust, self.nozzle_exit_area, self.mass_flow, self.burn_time,
+                     self.inert_mass)
+
+
+@dataclass(frozen=True)
+class Booster:
+    """A group of identical strap-on motors, burning beside stage 1 and jettisoned together at burnout."""
+    name: str
+    count: int                  #: motors in the group
+    propellant_mass: float      #: kg, each motor
+    inert_mass: float           #: kg, each motor
+    vacuum_thrust: float        #: N, each motor
+    vacuum_isp: float           #: s
+    nozzle_exit_area: float     #: m^2, each motor
+    ignition: str = LIFTOFF     #: "liftoff", or the name of a group listed before, at whose burnout it ignites
+
+    @property
+    def mass_flow(self) -> float:
+        """kg/s, the group's."""
+        return self.count * self.vacuum_thrust / (self.vacuum_isp * G0_M_S2)
+
+    @property
+    def burn_time(self) -> float:
+        """s."""
+        return self.count * self.propellant_mass / self.mass_flow
+
+    def motor(self, key: str) -> Motor:
+        n = self.count
+        return Motor(self.name, key, n * self.vacuum_thrust, n * self.nozzle_exit_area, self.mass_flow,
+                     self.burn_time, n * self.inert_mass)
+
 
 @dataclass(frozen=True)
 class Vehicle:
-    """A two-stage launch vehicle."""
+    """A launch vehicle: 1-5 stages in series, strap-on booster groups, an optional fairing."""
     name: str
     reference_diameter: float   #: m
-    upper_mass: float           #: kg carried to orbit (payload, margin, fairing)
+    upper_mass: float           #: kg carried to orbit (payload, margin; the fairing too unless it has its own mass)
     stages: tuple[Stage, ...]
+    boosters: tuple[Booster, ...] = ()
+    fairing_mass: float = 0.0   #: kg, jettisoned at fairing_jettison_time; 0: none (or counted in upper_mass)
+    fairing_jettison_time: float | None = None   #: s from lift-off
 
     def __post_init__(self):
         validate(self, "vehicle")
-        if len(self.stages) != schema.N_STAGES:
-            raise ProblemError(STAGE, f"exactly {schema.N_STAGES} [[stage]] tables", len(self.stages))
+        if not 1 <= len(self.stages) <= schema.MAX_STAGES:
+            raise ProblemError(STAGE, f"1 to {schema.MAX_STAGES} [[stage]] tables", len(self.stages))
+        if len(self.boosters) > schema.MAX_BOOSTERS:
+            raise ProblemError(BOOSTER, f"at most {schema.MAX_BOOSTERS} [[booster]] tables", len(self.boosters))
         for i, st in enumerate(self.stages):
             validate(st, STAGE, i + 1)
+        for i, b in enumerate(self.boosters):
+            validate(b, BOOSTER, i + 1)
+        object.__setattr__(self, "_phases", compile_phases(
+            [s.motor(f"{STAGE}.{i + 1}") for i, s in enumerate(self.stages)], [s.coast_before for s in self.stages],
+            [b.motor(f"{BOOSTER}.{i + 1}") for i, b in enumerate(self.boosters)], [b.ignition for b in self.boosters],
+            self.fairing_mass, self.fairing_jettison_time))
+
+    @property
+    def phases(self) -> tuple[Phase, ...]:
+        """The burn phases from lift-off to the last burnout (solver.model.phases)."""
+        return self._phases
 
     @property
     def reference_area(self) -> float:
@@ -75,7 +125,18 @@ class Vehicle:
     @property
     def liftoff_mass(self) -> float:
         """kg."""
-        return self.upper_mass + sum(s.propellant_mass + s.inert_mass for s in self.stages)
+        return (self.upper_mass + sum(s.propellant_mass + s.inert_mass for s in self.stages)
+                + sum(b.count * (b.propellant_mass + b.inert_mass) for b in self.boosters) + self.fairing_mass)
+
+    @property
+    def burnout_mass(self) -> float:
+        """kg at the last burnout: the upper mass and the last stage's inert mass."""
+        return self.upper_mass + self.stages[-1].inert_mass
+
+    @property
+    def last_stage(self) -> int:
+        """The number of the last stage (1-based): the propellant margin is that stage's."""
+        return len(self.stages)
 
     @property
     def t1(self) -> float:
@@ -84,8 +145,13 @@ class Vehicle:
 
     @property
     def t2(self) -> float:
-        """s, stage-2 burnout (no coast between stages)."""
-        return self.stages[0].burn_time + self.stages[1].burn_time
+        """s, the last burnout (from lift-off)."""
+        return self.phases[-1].t_end
+
+    @property
+    def last_ignition(self) -> float:
+        """s, the last stage's ignition (from lift-off)."""
+        return next(p.t_start for p in self.phases if p.stage == len(self.stages))
 
 
 @dataclass(frozen=True, eq=False)
@@ -326,15 +392,34 @@ class Problem:
         if self.target_altitude < h0 + MIN_CLIMB_M:   # the layers between would be one altitude
             raise ProblemError("grid.target_altitude", f"at least {MIN_CLIMB_M:g} m above the launch altitude "
                                f"initial.altitude = {h0:g} m", self.grid.target_altitude)
-        # The arc integrators cut a step at the vertical rise's end before they look for stage-1 separation: a rise
-        # that ends at or after it would let a step cross the separation without dropping the stage-1 inert mass.
-        t1 = self.vehicle.t1
-        if not self.alpha_program.vertical_time < t1:
-            raise ProblemError("alpha_program.vertical_time", f"below stage 1's burn time ({t1:.2f} s)",
+        # The arc integrators cut a step at the vertical rise's end before they look for a staging event: a rise
+        # that ends at or after the first one would let a step cross it without its mass drop or thrust change.
+        t_event = self.vehicle.phases[0].t_end
+        if not self.alpha_program.vertical_time < t_event:
+            what = "stage 1's burn time" if len(self.vehicle.phases) == 1 or t_event == self.vehicle.t1 else \
+                "the first staging event"
+            raise ProblemError("alpha_program.vertical_time", f"below {what} ({t_event:.2f} s)",
                                self.alpha_program.vertical_time)
+        self._check_liftoff()
         # Cross-section rule: the rotating model flies to final.inclination, which the site must reach directly.
         if self.model.dynamics == "rotating":
             rotating.check_site(self.mission)
+
+    def _check_liftoff(self) -> None:
+        """ProblemError naming vehicle.upper_mass when the lift-off thrust does not exceed the weight on the pad."""
+        from .physics import atmosphere   # at call time: physics reads the packed Problem
+        v, mi, a = self.vehicle, self.mission, self.atmosphere
+        p0 = atmosphere(mi.h0, np.asarray(a.altitude, float), np.asarray(a.temperature, float),
+                        np.log(np.asarray(a.pressure, float)), np.log(np.asarray(a.density, float)))[1]
+        ph = v.phases[0]
+        thrust = max(ph.vacuum_thrust - ph.exit_area * p0, 0.0)
+        g = mi.mu / (mi.R0 + mi.h0) ** 2
+        weight = v.liftoff_mass * g
+        if thrust <= weight:
+            most = thrust / g - (v.liftoff_mass - v.upper_mass)
+            raise ProblemError("vehicle.upper_mass", f"a mass the lift-off thrust can raise: {thrust / 1e3:.1f} kN "
+                               f"against a weight of {weight / 1e3:.1f} kN on the pad (upper mass below "
+                               f"{max(most, 0.0):.0f} kg)", v.upper_mass)
 
     @property
     def target_altitude(self) -> float:
@@ -397,7 +482,8 @@ class Problem:
     @staticmethod
     def from_dict(d: dict) -> "Problem":
         st = tuple(Stage(**s) for s in d["vehicle"]["stages"])
-        veh = Vehicle(**{**d["vehicle"], "stages": st})
+        bo = tuple(Booster(**b) for b in d["vehicle"].get("boosters", ()))
+        veh = Vehicle(**{**d["vehicle"], "stages": st, "boosters": bo})
         aero = AeroTables(**{k: (np.asarray(v) if k != "source" else v) for k, v in d["aero"].items()})
         atm = AtmosphereTable(**{k: (np.asarray(v) if k != "source" else v) for k, v in d["atmosphere"].items()})
         kw = {name: cls(**d[name]) for name, cls in _SECTIONS.items() if name != "vehicle" and name in d}
@@ -408,23 +494,37 @@ class Problem:
 _SECTIONS = dict(vehicle=Vehicle, mission=Mission, constraints=Constraints, alpha_program=AlphaProgram,
                  weights=Weights, grid=Grid, dynamic=DynamicSettings, options=Options, data=DataFiles,
                  model=ModelOptions)
-#: Fields a vehicle file must give (the rest have defaults).
-REQUIRED = ("vehicle.reference_diameter", "vehicle.upper_mass") + tuple(
-    f"{STAGE}.{n}.{k}" for n in range(1, schema.N_STAGES + 1)
-    for k in ("propellant_mass", "inert_mass", "vacuum_thrust", "vacuum_isp", "nozzle_exit_area"))
+#: Fields a vehicle file must give (the rest have defaults): the vehicle's, and these of each stage and booster group.
+REQUIRED = ("vehicle.reference_diameter", "vehicle.upper_mass")
+REQUIRED_ITEM = {STAGE: ("propellant_mass", "inert_mass", "vacuum_thrust", "vacuum_isp", "nozzle_exit_area"),
+                 BOOSTER: ("count", "propellant_mass", "inert_mass", "vacuum_thrust", "vacuum_isp", "nozzle_exit_area")}
 
 
 # ---------------------------------------------------------------------------------------------
 # Values (schema units, dotted keys) <-> Problem
 
+def _items(problem: Problem, array: str) -> tuple:
+    return problem.vehicle.stages if array == STAGE else problem.vehicle.boosters
+
+
 def flat_values(problem: Problem) -> dict[str, Any]:
     """Every field of `problem` as {dotted key: value in the schema's unit} (None for an optional's None)."""
     out = {}
-    for s in schema.all_specs():
-        n = schema.stage_number(s.key)
-        obj = problem.vehicle.stages[n - 1] if n is not None else getattr(problem, s.section)
+    for s in schema.all_specs(len(problem.vehicle.stages), len(problem.vehicle.boosters)):
+        it = schema.item_of(s.key)
+        obj = _items(problem, it[0])[it[1] - 1] if it is not None else getattr(problem, s.section)
         out[s.key] = s.from_si(getattr(obj, s.attr))
     return out
+
+
+def _item_counts(keys) -> dict[str, int]:
+    """How many stages and booster groups a set of dotted keys describes (the largest N of each)."""
+    n = {STAGE: 0, BOOSTER: 0}
+    for key in keys:
+        it = schema.item_of(key)
+        if it is not None:
+            n[it[0]] = max(n[it[0]], it[1])
+    return n
 
 
 def _data_path(value: str, base: Path | None) -> str:
@@ -481,24 +581,34 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
         d = dataclasses.asdict(Weights())
         w = Weights.normalised(*(flat.get(k, d[k.split(".")[1]]) for k in keys))
         flat.update(zip(keys, (w.W_t, w.W_V, w.W_gamma)))
+    counts = _item_counts(flat)
     if base is None:
         for key in REQUIRED:
             if key not in flat:
                 raise ProblemError(key, "present in the vehicle file", Described("missing"))
+    for array, n_items in counts.items():   # a stage or group the base lacks must be given whole
+        have = len(_items(base, array)) if base is not None else 0
+        for n in range(have + 1, n_items + 1):
+            for k in REQUIRED_ITEM[array]:
+                if f"{array}.{n}.{k}" not in flat:
+                    raise ProblemError(f"{array}.{n}.{k}", "present in the vehicle file", Described("missing"))
     kw: dict[str, dict] = {name: {} for name in _SECTIONS}
-    stages: dict[int, dict] = {n: {} for n in range(1, schema.N_STAGES + 1)}
+    items: dict[str, dict[int, dict]] = {a: {n: {} for n in range(1, counts[a] + 1)} for a in counts}
     for key, v in flat.items():
         s = schema.spec(key)
         x = s.to_si(v, choices=() if s.registry else None)
-        n = schema.stage_number(key)
-        if n is not None:
-            stages[n][s.attr] = x
+        it = schema.item_of(key)
+        if it is not None:
+            items[it[0]][it[1]][s.attr] = x
         else:
             kw[s.section][s.attr] = x
-    for n, st in stages.items():
-        st.setdefault("name", f"stage-{n}")
+    for array, by_n in items.items():
+        for n, st in by_n.items():
+            st.setdefault("name", f"{array}-{n}")
+    stages = items[STAGE]
     kw["vehicle"].setdefault("name", Path(source).stem if source else "vehicle")
-    vehicle = Vehicle(stages=tuple(Stage(**stages[n]) for n in sorted(stages)), **kw.pop("vehicle"))
+    vehicle = Vehicle(stages=tuple(Stage(**stages[n]) for n in sorted(stages)),
+                      boosters=tuple(Booster(**items[BOOSTER][n]) for n in sorted(items[BOOSTER])), **kw.pop("vehicle"))
     data = DataFiles(**kw.pop("data"))
     sections = {name: _SECTIONS[name](**v) for name, v in kw.items()}
     if base is not None and data.table_key == base.data.table_key:
@@ -581,12 +691,13 @@ def toml_values(doc: dict) -> dict[str, Any]:
     for table, body in doc.items():
         if table not in schema.TABLES:
             raise UnknownKey(table, list(schema.TABLES), "table")
-        if table == STAGE:
+        if table in schema.ARRAYS:
             if not isinstance(body, list):
-                raise ProblemError(STAGE, "a list of [[stage]] tables", Described(f"a {type(body).__name__}"))
-            items = [(f"{STAGE}.{i + 1}", t) for i, t in enumerate(body)]
-            if len(body) != schema.N_STAGES:
-                raise ProblemError(STAGE, f"exactly {schema.N_STAGES} [[stage]] tables", len(body))
+                raise ProblemError(table, f"a list of [[{table}]] tables", Described(f"a {type(body).__name__}"))
+            items = [(f"{table}.{i + 1}", t) for i, t in enumerate(body)]
+            most = schema.MAX_STAGES if table == STAGE else schema.MAX_BOOSTERS
+            if not (1 if table == STAGE else 0) <= len(body) <= most:
+                raise ProblemError(table, f"{'1' if table == STAGE else '0'} to {most} [[{table}]] tables", len(body))
         else:
             items = [(table, body)]
         for prefix, tbl in items:

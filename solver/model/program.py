@@ -5,8 +5,8 @@ ProgramAlpha(P, saturated=True)), from lift-off until the target altitude or sta
 the trajectory columns and the terminal figures of solver.model.trajectory. It is a reference line, not an
 optimiser: the network (or the GA) chooses the controls; this shows what the program does on its own.
 
-The default integrator is a fixed-step Numba RK4 (steps aligned to t0, t1 and t2, so none crosses a kink
-or a jump of eq 9 or the staging). solve_ivp (`method="solve_ivp"`, rtol 1e-10) is the reference; it takes
+The default integrator is a fixed-step Numba RK4 (steps aligned to t0 and the staging events, so none
+crosses a kink or a jump of eq 9 or a staging). solve_ivp (`method="solve_ivp"`, rtol 1e-10) is the reference; it takes
 0.05-0.3 s of Python on the build machine, enough to hold the GIL against a running solve, the RK4 about
 a millisecond with the GIL released.
 """
@@ -19,8 +19,9 @@ import numpy as np
 from numba import njit
 
 from .constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
-from .params import P_AP_T0, P_DROP1, P_R0, P_RHO_SCALE, P_T1, P_T2, pack
-from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
+from .params import P_AP_T0, P_R0, P_RHO_SCALE, P_T1, P_T2, pack
+from .physics import (alpha_program, atmosphere, eom, event_at, event_drop, event_drops, event_times, phase_at,
+                      saturation_limit, segment_edges)
 from .problem import Problem
 from .simulate import ProgramAlpha, fly, initial_state
 from .trajectory import build_trajectory, terminal_figures
@@ -66,13 +67,13 @@ def _step(t, y, dt, t_lo, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, 
 @njit(**NUMBA_OPTS)
 def rk4_program_flight(P, y0, t_start, edges, dt_max, h_stop, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl,
                        acd, rec_t, rec_y, rec_a):
-    """Fly saturated eq 9 from (t_start, y0) over the segments between edges (ascending; t1 among them drops
-    the stage-1 inert mass) until r - R0 >= h_stop (the crossing found by regula falsi on the last step),
+    """Fly saturated eq 9 from (t_start, y0) over the segments between edges (ascending; a staging event among
+    them drops its inert mass) until r - R0 >= h_stop (the crossing found by regula falsi on the last step),
     impact, V <= STALL_SPEED_M_S or the last edge. Records every step's (t, y, alpha), and at each segment
-    start at t_start and t1 the state with that segment's alpha (so t1 appears twice: before and after
-    staging).
+    start at t_start and at a staging event the state with that segment's alpha (so an event appears twice:
+    before and after staging).
     Returns (points recorded, status ST_*)."""
-    R0, t1 = P[P_R0], P[P_T1]
+    R0 = P[P_R0]
     y = y0.copy()
     yn = np.empty(5)
     n = 0
@@ -81,11 +82,12 @@ def rk4_program_flight(P, y0, t_start, edges, dt_max, h_stop, atm_h, atm_t, atm_
         a_seg, b_seg = edges[seg], edges[seg + 1]
         if b_seg <= a_seg:
             continue
-        if seg > 0 and a_seg == t1:
-            y[2] -= P[P_DROP1]
-        stage = stage_at(0.5 * (a_seg + b_seg), P)
+        ev = event_at(a_seg, P) if seg > 0 else -1
+        if ev >= 0:
+            y[2] -= event_drop(ev, P)
+        stage = phase_at(0.5 * (a_seg + b_seg), P)
         t_lo = a_seg if seg == 0 else a_seg + 1e-9 * max(1.0, abs(a_seg))
-        if n < nrec and (seg == 0 or a_seg == t1):
+        if n < nrec and (seg == 0 or ev >= 0):
             rec_t[n] = a_seg
             rec_y[n, :] = y
             rec_a[n] = _alpha(a_seg, t_lo, y[0], y[3], P, atm_h, atm_t, atm_logp, atm_logrho)
@@ -132,8 +134,8 @@ def rk4_program_flight(P, y0, t_start, edges, dt_max, h_stop, atm_h, atm_t, atm_
 # ------------------------------------------------------------------ the wrapper
 def _rk4(problem: Problem, P, tab, dt: float):
     mi = problem.mission
-    t0, t1, t2 = mi.t0, float(P[P_T1]), float(P[P_T2])
-    edges = np.unique(np.clip([t0, float(P[P_AP_T0]), t1, t2], t0, t2))
+    t0, t2 = mi.t0, float(P[P_T2])
+    edges = segment_edges(t0, t2, float(P[P_AP_T0]), P)
     n_max = min(MAX_POINTS, int(math.ceil((t2 - t0) / dt)) + 2 * edges.size + 2)
     rec_t, rec_y, rec_a = np.empty(n_max), np.empty((n_max, 5)), np.empty(n_max)
     n, st = rk4_program_flight(P, initial_state(problem), t0, edges, dt, problem.target_altitude, *tab, rec_t, rec_y,
@@ -143,22 +145,24 @@ def _rk4(problem: Problem, P, tab, dt: float):
 
 def _solve_ivp(problem: Problem, P, tab, sample_s: float):
     mi = problem.mission
-    t0, t1, t2 = mi.t0, float(P[P_T1]), float(P[P_T2])
+    t0, t2 = mi.t0, float(P[P_T2])
     ctl = ProgramAlpha(P, saturated=True)
-    te = np.unique(np.concatenate([np.arange(t0, t2, sample_s)[1:], [t1, t2]]))
+    events, drops = event_times(P), event_drops(P)
+    te = np.unique(np.concatenate([np.arange(t0, t2, sample_s)[1:], events]))
     fl = fly(problem, ctl, t0, initial_state(problem), t2, t_eval=te[(te > t0) & (te <= t2)],
              stop_altitude=problem.target_altitude, P=P, tab=tab)
     t, y, alpha = fl.t, fl.y, fl.alpha
-    k = np.flatnonzero(t == t1)
-    if k.size and k[0] < t.size - 1:
-        # fly() logs t1 once, before the inert mass drop and on eq 9's stage-1 branch: add the state just
-        # after staging, as the RK4 flight records it.
-        i = int(k[0])
-        y_after = y[i].copy()
-        y_after[2] -= P[P_DROP1]
-        t = np.insert(t, i + 1, t1)
-        y = np.insert(y, i + 1, y_after, axis=0)
-        alpha = np.insert(alpha, i + 1, ctl(np.nextafter(t1, np.inf), y_after, P, tab))
+    for te_k, drop in reversed(list(zip(events, drops))):
+        k = np.flatnonzero(t == te_k)
+        if k.size and k[0] < t.size - 1:
+            # fly() logs an event once, before its inert mass drop (at t1 on eq 9's stage-1 branch): add the state
+            # just after staging, as the RK4 flight records it.
+            i = int(k[0])
+            y_after = y[i].copy()
+            y_after[2] -= drop
+            t = np.insert(t, i + 1, te_k)
+            y = np.insert(y, i + 1, y_after, axis=0)
+            alpha = np.insert(alpha, i + 1, ctl(np.nextafter(te_k, np.inf), y_after, P, tab))
     return t, y, alpha, FLY_STATUS.get(fl.status, fl.status)
 
 

@@ -2,7 +2,8 @@
 
 One row a key: its dotted vehicle-file key (also its command-line flag), unit, range, the default problem's
 value (assets/vehicles/default.toml, with the Problem's built-in defaults for the keys it leaves out) and
-what it means. A stage field is one row, `stage.N.<field>`, with the defaults of stage 1 and stage 2.
+what it means. A stage field is one row, `stage.N.<field>`, with the defaults of stage 1 and stage 2; a booster
+group's field is one row, `booster.N.<field>` (the default vehicle has no boosters).
 The README's configuration reference is this table (scripts/config_reference.py writes it there, and
 tests/test_docs.py checks it has not drifted), so the reference cannot disagree with the code.
 """
@@ -56,6 +57,11 @@ def _value(s: schema.Spec, si: Any) -> str:
 def _default(s: schema.Spec, problem: Problem) -> str:
     if s.section == schema.STAGE:
         return " / ".join(_value(s, getattr(st, s.attr)) for st in problem.vehicle.stages)
+    if s.section == schema.BOOSTER:   # the default vehicle has none: the field's own default, if any
+        import dataclasses
+        from .problem import Booster
+        f = next(f for f in dataclasses.fields(Booster) if f.name == s.attr)
+        return "(required)" if f.default is dataclasses.MISSING else _value(s, f.default)
     return _value(s, getattr(getattr(problem, s.section), s.attr))
 
 

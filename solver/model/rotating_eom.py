@@ -54,16 +54,16 @@ def gravity(x, y, z, P):
 
 
 @njit(**NUMBA_OPTS)
-def derivs(t, y, u, mode, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, dy, diag):
-    """dy/dt of the 3-DOF model into dy (7) under control u (CTL_* mode) on `stage`; diag (N_DIAG) gets alpha,
+def derivs(t, y, u, mode, phase, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, dy, diag):
+    """dy/dt of the 3-DOF model into dy (7) under control u (CTL_* mode) on `phase`; diag (N_DIAG) gets alpha,
     alpha_total, sideslip, theta, gamma_p (rad), q (Pa), Mach, thrust, drag, lift (N), |v_rel| (m/s), mdot."""
     r = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
     rho, p, a_snd, _ = atmosphere(r - P[P_R0], atm_h, atm_t, atm_logp, atm_logrho)
-    derivs_air(t, y, u, mode, stage, P, rho * P[P_RHO_SCALE], p, a_snd, aa, am, acl, acd, dy, diag)
+    derivs_air(t, y, u, mode, phase, P, rho * P[P_RHO_SCALE], p, a_snd, aa, am, acl, acd, dy, diag)
 
 
 @njit(**NUMBA_OPTS)
-def derivs_air(t, y, u, mode, stage, P, rho, p, a_snd, aa, am, acl, acd, dy, diag):
+def derivs_air(t, y, u, mode, phase, P, rho, p, a_snd, aa, am, acl, acd, dy, diag):
     """`derivs` with the air at the state given: density rho (kg/m^3, data.density_scale applied), pressure p
     (Pa) and speed of sound a_snd (m/s), so a caller may read them from another atmosphere table (the
     network's fast one, solver.model.physics.atmosphere_fast)."""
@@ -100,7 +100,7 @@ def derivs_air(t, y, u, mode, stage, P, rho, p, a_snd, aa, am, acl, acd, dy, dia
         theta = gamma_p + alpha
     st, ct = math.sin(theta), math.cos(theta)
     bx, by, bz = st * ux + ct * ex, st * uy + ct * ey, st * uz + ct * ez
-    T, md = thrust_mdot(stage, p, P)
+    T, md = thrust_mdot(phase, p, P)
     ax, ay, az = T * bx / m, T * by / m, T * bz / m
     alpha_t = 0.0
     drag = 0.0
@@ -140,21 +140,21 @@ def derivs_air(t, y, u, mode, stage, P, rho, p, a_snd, aa, am, acl, acd, dy, dia
 
 
 @njit(**NUMBA_OPTS)
-def rhs(t, y, u, mode, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd):
+def rhs(t, y, u, mode, phase, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd):
     """dy/dt (a new array of 7)."""
     dy = np.empty(N_STATE)
     diag = np.empty(N_DIAG)
-    derivs(t, y, u, mode, stage, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, dy, diag)
+    derivs(t, y, u, mode, phase, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, dy, diag)
     return dy
 
 
 @njit(**NUMBA_OPTS)
-def diagnostics(t, Y, U, modes, stages, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd):
-    """(N, N_DIAG) diagnostics at the rows of Y (N, 7) with controls U, CTL_* modes and stages (N,) each."""
+def diagnostics(t, Y, U, modes, phases, P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd):
+    """(N, N_DIAG) diagnostics at the rows of Y (N, 7) with controls U, CTL_* modes and phases (N,) each."""
     n = Y.shape[0]
     out = np.empty((n, N_DIAG))
     dy = np.empty(N_STATE)
     for k in range(n):
-        derivs(t[k], Y[k], U[k], modes[k], stages[k], P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, dy,
+        derivs(t[k], Y[k], U[k], modes[k], phases[k], P, atm_h, atm_t, atm_logp, atm_logrho, aa, am, acl, acd, dy,
                out[k])
     return out

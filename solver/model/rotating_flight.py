@@ -12,8 +12,8 @@ import numpy as np
 
 from . import rotating
 from .constants import IMPACT_ALTITUDE_M, STALL_SPEED_M_S
-from .params import P_AP_T0, P_LPN_X, P_LPN_Z, P_MU, P_OMEGA, P_R0, P_T1, P_T2, P_T_LIFT, Tables, pack
-from .physics import alpha_program, stage_at
+from .params import P_AP_T0, P_LPN_X, P_LPN_Z, P_MU, P_OMEGA, P_R0, P_T2, P_T_LIFT, Tables, pack
+from .physics import alpha_program, event_times, phase_v, stage_v
 from .problem import Problem
 from .rotating_eom import (CTL_ALPHA, CTL_ALPHA_SAT, CTL_THETA, D_ALPHA, D_ALPHA_TOTAL, D_DRAG, D_GAMMA_P, D_LIFT,
                            D_MACH, D_Q, D_SIDESLIP, D_THETA, D_THRUST, D_VREL, diagnostics, rhs)
@@ -164,7 +164,7 @@ def fly_rotating(problem: Problem, control, t_span: tuple[float, float] | None =
     if y.shape != (7,) or not np.all(np.isfinite(y)):
         raise ValueError(f"fly_rotating: y0 must be 7 finite numbers (r, v ECI, m), got {y0!r}")
     R0, omega = P[P_R0], P[P_OMEGA]
-    breaks = [b for b in np.concatenate([_breaks(ctl), [P[P_T1], P[P_T2]]]) if t_start < b < t_end]
+    breaks = [b for b in np.concatenate([_breaks(ctl), event_times(P)]) if t_start < b < t_end]
     edges = np.unique(np.concatenate([[t_start], breaks, [t_end]]))
     t_eval = None if t_eval is None else np.asarray(t_eval, float)
 
@@ -223,9 +223,9 @@ def rotating_columns(problem: Problem, t, Y, control, P, tab) -> dict:
     lat, lon = rotating.lat_lon(r_ecef)
     up0, d0 = _site_axes(mi, P)
     beta = np.arctan2(r_ecef @ d0, r_ecef @ up0)
-    stages = np.array([stage_at(x, P) for x in t], dtype=np.int64)
+    phases = phase_v(t, P)
     MU = np.array([ctl.mode_at(x) for x in t])
-    D = diagnostics(t, Y, MU[:, 1].copy(), MU[:, 0].astype(np.int64), stages, P, *tab)
+    D = diagnostics(t, Y, MU[:, 1].copy(), MU[:, 0].astype(np.int64), phases, P, *tab)
     rn = np.linalg.norm(r, axis=1)
     q = D[:, D_Q]
     return dict(t=t, r=r, v=v, r_ecef=r_ecef, m=m, h=rn - P[P_R0], lat=lat, lon=lon, beta=beta,
@@ -235,7 +235,7 @@ def rotating_columns(problem: Problem, t, Y, control, P, tab) -> dict:
                 alpha=D[:, D_ALPHA], alpha_total=D[:, D_ALPHA_TOTAL], sideslip=D[:, D_SIDESLIP],
                 theta=D[:, D_THETA], theta_dot=pitch_rate(t, D[:, D_THETA]), gamma_plane=D[:, D_GAMMA_P], q=q,
                 q_alpha=q * D[:, D_ALPHA], mach=D[:, D_MACH], thrust=D[:, D_THRUST], drag=D[:, D_DRAG],
-                lift=D[:, D_LIFT], stage=stages.astype(float))
+                lift=D[:, D_LIFT], stage=stage_v(t, P).astype(float))
 
 
 def _site_axes(mi, P) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,11 @@ import numpy as np
 from .constants import DEG
 
 STAGE = "stage"          # the TOML array of tables, one per stage; keys read stage.N.field, N from 1
-N_STAGES = 2
+BOOSTER = "booster"      # the TOML array of tables, one per strap-on booster group; keys booster.N.field
+ARRAYS = (STAGE, BOOSTER)  # the vehicle file's arrays of tables
+MAX_STAGES = 5
+MAX_BOOSTERS = 5
+DEFAULT_STAGES, DEFAULT_BOOSTERS = 2, 0   # the default vehicle's shape: what a field list shows without a problem
 AUTO, OFF = "auto", "off"  # the words a file or the command line uses for an optional field's None
 
 
@@ -97,7 +101,7 @@ class UnknownKey(ProblemError):
     def redacted(self) -> str:
         """Without the key itself (a file's key is its text); its table and the closest known key are the schema's."""
         table = self.field.rsplit(".", 1)[0] if "." in self.field else ""
-        known = table in TABLES or stage_number(table + ".x") is not None
+        known = table in TABLES or item_of(table + ".x") is not None
         return f"unknown {self.what}" + (f" in [{table.split('.')[0]}]" if known else "") + self.hint
 
 
@@ -146,7 +150,8 @@ class Spec:
         return "--" + self.key
 
     def for_stage(self, n: int) -> "Spec":
-        return replace(self, key=self.key.replace(".N.", f".{n}."), label=f"stage {n} {self.label}")
+        """The template of a stage or booster field for item n (from 1)."""
+        return replace(self, key=self.key.replace(".N.", f".{n}."), label=f"{self.section} {n} {self.label}")
 
     # -------------------------------------------------------------- values
     def check(self, v: Any, choices: tuple | None = None) -> Any:
@@ -235,6 +240,10 @@ SPECS: tuple[Spec, ...] = (
        "sets the aerodynamic reference area S = pi d^2 / 4", lo_open=True, step=0.01),
     _f("vehicle.upper_mass", "vehicle", "upper_mass", "kg", 0, 1e6, "upper mass",
        "carried to orbit: payload, margin, fairing", step=1.0),
+    _f("vehicle.fairing_mass", "vehicle", "fairing_mass", "kg", 0, 1e6, "fairing mass",
+       "jettisoned at vehicle.fairing_jettison_time; 0: no separate fairing (in the upper mass)", step=1.0),
+    _f("vehicle.fairing_jettison_time", "vehicle", "fairing_jettison_time", "s", 0, 1e5, "fairing jettison time",
+       "from lift-off, before the last burnout", lo_open=True, step=1.0, optional=OFF),
     Spec("stage.N.name", STAGE, "name", "str", label="name"),
     _f("stage.N.propellant_mass", STAGE, "propellant_mass", "kg", 0, 1e7, "propellant mass", lo_open=True, step=10.0),
     _f("stage.N.inert_mass", STAGE, "inert_mass", "kg", 0, 1e7, "inert mass", "dropped at the stage's burnout",
@@ -245,6 +254,22 @@ SPECS: tuple[Spec, ...] = (
     _f("stage.N.vacuum_isp", STAGE, "vacuum_isp", "s", 0, 1000, "vacuum Isp", "mass flow T_vac / (Isp g0), constant",
        lo_open=True, step=0.5),
     _f("stage.N.nozzle_exit_area", STAGE, "nozzle_exit_area", "m^2", 0, 100, "nozzle exit area", step=0.01),
+    _f("stage.N.coast_before", STAGE, "coast_before", "s", 0, 1e5, "coast before ignition",
+       "an unpowered coast from the previous stage's burnout to this stage's ignition (stage 1: 0)", step=1.0),
+    # [[booster]]: strap-on groups of identical motors beside stage 1
+    Spec("booster.N.name", BOOSTER, "name", "str", label="name"),
+    _i("booster.N.count", BOOSTER, "count", 1, 100, "motors", "identical motors in the group, jettisoned together"),
+    _f("booster.N.propellant_mass", BOOSTER, "propellant_mass", "kg", 0, 1e7, "propellant mass", "of each motor",
+       lo_open=True, step=10.0),
+    _f("booster.N.inert_mass", BOOSTER, "inert_mass", "kg", 0, 1e7, "inert mass", "of each motor, dropped at burnout",
+       step=10.0),
+    _f("booster.N.vacuum_thrust", BOOSTER, "vacuum_thrust", "N", 1, 1e8, "vacuum thrust", "of each motor",
+       step=1000.0),
+    _f("booster.N.vacuum_isp", BOOSTER, "vacuum_isp", "s", 0, 1000, "vacuum Isp", lo_open=True, step=0.5),
+    _f("booster.N.nozzle_exit_area", BOOSTER, "nozzle_exit_area", "m^2", 0, 100, "nozzle exit area",
+       "of each motor", step=0.01),
+    Spec("booster.N.ignition", BOOSTER, "ignition", "str", label="ignition",
+         help="'liftoff', or the name of a group listed before this one: it ignites at that group's burnout"),
     # [initial]
     _f("initial.time", "mission", "t0", "s", 0, 1e5, "lift-off time", step=1.0),
     _f("initial.altitude", "mission", "h0", "m", 0, 100e3, "launch altitude", step=10.0),
@@ -381,22 +406,31 @@ _TEMPLATES = {s.key: s for s in SPECS}
 TABLES = tuple(dict.fromkeys(s.key.split(".")[0] for s in SPECS))   #: the vehicle file's tables, in order
 
 
+def item_of(key: str) -> tuple[str, int] | None:
+    """(array, N) of a key stage.N.field or booster.N.field (None for other keys)."""
+    parts = key.split(".")
+    if parts[0] in ARRAYS and len(parts) == 3 and parts[1].isdigit():
+        return parts[0], int(parts[1])
+    return None
+
+
 def stage_number(key: str) -> int | None:
     """N of a key stage.N.field (None for other keys)."""
-    parts = key.split(".")
-    if parts[0] == STAGE and len(parts) == 3 and parts[1].isdigit():
-        return int(parts[1])
-    return None
+    it = item_of(key)
+    return it[1] if it is not None and it[0] == STAGE else None
+
+
+def _max_items(array: str) -> int:
+    return MAX_STAGES if array == STAGE else MAX_BOOSTERS
 
 
 def spec(key: str) -> Spec:
     """The Spec of a dotted key; an unknown key or table is an UnknownKey error naming the closest one."""
-    n = stage_number(key)
-    if n is not None:
-        parts = key.split(".")
-        t = _TEMPLATES.get(f"{STAGE}.N.{parts[2]}")
-        if t is not None and 1 <= n <= N_STAGES:
-            return t.for_stage(n)
+    it = item_of(key)
+    if it is not None:
+        t = _TEMPLATES.get(f"{it[0]}.N.{key.split('.')[2]}")
+        if t is not None and 1 <= it[1] <= _max_items(it[0]):
+            return t.for_stage(it[1])
     elif key in _TEMPLATES and ".N." not in key:
         return _TEMPLATES[key]
     table = key.split(".")[0]
@@ -405,15 +439,17 @@ def spec(key: str) -> Spec:
     raise UnknownKey(key, all_keys())
 
 
-def all_specs() -> list[Spec]:
-    """Every concrete field, stage templates expanded to stage.1 .. stage.N_STAGES."""
+def all_specs(n_stages: int = MAX_STAGES, n_boosters: int = MAX_BOOSTERS) -> list[Spec]:
+    """Every concrete field, the stage and booster templates expanded to stage.1 .. stage.n_stages and
+    booster.1 .. booster.n_boosters (by default as many as a vehicle may have)."""
     out = []
     for s in SPECS:
-        if s.section == STAGE:
+        if s.section in ARRAYS:
             continue
         out.append(s)
-        if s.key == "vehicle.upper_mass":   # the stages follow the vehicle's own fields
-            out += [t.for_stage(n) for n in range(1, N_STAGES + 1) for t in SPECS if t.section == STAGE]
+        if s.key == "vehicle.fairing_jettison_time":   # the stages and boosters follow the vehicle's own fields
+            for array, n_items in ((STAGE, n_stages), (BOOSTER, n_boosters)):
+                out += [t.for_stage(n) for n in range(1, n_items + 1) for t in SPECS if t.section == array]
     return out
 
 
@@ -427,7 +463,8 @@ def section_specs(section: str) -> list[Spec]:
 
 
 def validate(obj: Any, section: str, stage: int | None = None) -> None:
-    """Check every field of a section's dataclass (SI values) against its spec; raise ProblemError."""
+    """Check every field of a section's dataclass (SI values) against its spec; raise ProblemError. stage: the
+    item number of a stage or booster."""
     for s in section_specs(section):
         if stage is not None:
             s = s.for_stage(stage)

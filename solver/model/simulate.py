@@ -1,7 +1,7 @@
 """Continuous re-simulation of eqs 1-5 with scipy's solve_ivp, the same vehicle, atmosphere, aero and staging.
 
-The integration is split at every control switch and at stage events (t1: stage-1 inert mass dropped,
-t2: burnout), so the integrator never steps across a discontinuity.
+The integration is split at every control switch and at the staging events of the phase table (an inert mass
+dropped, the thrust changed; the last burnout), so the integrator never steps across a discontinuity.
 """
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 from .constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
-from .params import P_DROP1, P_R0, P_RHO_SCALE, P_T1, P_T2, Tables, pack
-from .physics import alpha_program, atmosphere, eom, saturation_limit, stage_at
+from .params import P_R0, P_RHO_SCALE, P_T1, Tables, pack
+from .physics import alpha_program, atmosphere, eom, event_drops, event_times, phase_at, saturation_limit
 from .problem import Problem
 
 RTOL = 1e-10
@@ -103,13 +103,13 @@ class Flight:
         return self.y[:, 3] - self.R0
 
 
-def _rhs_factory(control, P, tab, stage):
+def _rhs_factory(control, P, tab, phase):
     if hasattr(control, "rhs"):
-        return control.rhs(P, tab, stage)
+        return control.rhs(P, tab, phase)
 
     def rhs(t, y):
         a = control(t, y, P, tab)
-        return eom(t, y[0], y[1], y[2], y[3], a, stage, P, *tab)
+        return eom(t, y[0], y[1], y[2], y[3], a, phase, P, *tab)
     return rhs
 
 
@@ -119,7 +119,7 @@ EVENT_NAMES = ("impact", "stalled", "target_altitude")   #: the terminal events 
 def integrate_segments(make_fun, edges, y0, t_start: float, events, t_eval, P, *, mass_index: int,
                        drop_at_start: bool, rtol: float, atol, max_step: float):
     """solve_ivp (DOP853) over the segments between edges: one right-hand side a segment (make_fun(a, b,
-    stage)), stage 1's inert mass dropped from y[mass_index] where a segment starts at t1 (at t_start too
+    phase)), a staging event's inert mass dropped from y[mass_index] where a segment starts at it (at t_start too
     with drop_at_start), stopped at the first terminal event (events: impact, stall[, target altitude]).
 
     With t_eval only those times are kept (and an event's point). Returns (t, Y, status) in time order,
@@ -128,12 +128,14 @@ def integrate_segments(make_fun, edges, y0, t_start: float, events, t_eval, P, *
     y = np.asarray(y0, float).copy()
     ts, ys = [np.array([t_start])], [y[None, :].copy()]
     status = "ok"
+    staging = list(zip(event_times(P), event_drops(P)))
     for a, b in zip(edges[:-1], edges[1:]):
-        at_t1 = abs(a - P[P_T1]) < 1e-12 if drop_at_start else (a > t_start and a == P[P_T1])
-        if at_t1 and a > t_start - 1e-12:
-            y = y.copy()
-            y[mass_index] -= P[P_DROP1]
-        stage = stage_at(0.5 * (a + b), P)
+        for te, drop in staging:
+            at_event = abs(a - te) < 1e-12 if drop_at_start else (a > t_start and a == te)
+            if at_event and a > t_start - 1e-12 and drop:
+                y = y.copy()
+                y[mass_index] -= drop
+        stage = phase_at(0.5 * (a + b), P)
         te = None if t_eval is None else t_eval[(t_eval > a) & (t_eval <= b)]
         # The segment's end is always evaluated, so the next segment starts exactly there. Where it is the only
         # time asked for (a waypoint a segment, the re-simulation's case), the last step lands on it: no dense
@@ -176,7 +178,7 @@ def fly(problem: Problem, control, t_start: float, y0, t_end: float, *, t_eval=N
     if P is None:
         P, tab = pack(problem)
     R0 = P[P_R0]
-    breaks = [b for b in np.concatenate([control.breaks, [P[P_T1], P[P_T2]]]) if t_start < b < t_end]
+    breaks = [b for b in np.concatenate([control.breaks, event_times(P)]) if t_start < b < t_end]
     edges = np.unique(np.concatenate([[t_start], breaks, [t_end]]))
     t_eval = None if t_eval is None else np.asarray(t_eval, float)
 

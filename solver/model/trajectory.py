@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .params import P_M_BURNOUT2, P_T1
+from .params import P_M_BURNOUT2
 from .physics import flight_quantities
 from .problem import Problem
 
@@ -65,9 +65,10 @@ def pitch_rate(t, theta) -> np.ndarray:
 
 
 def stage2_propellant_left(problem: Problem, P, t_f: float, m_f: float) -> float:
-    """Stage-2 propellant (kg) left at t_f with mass m_f (all of it before staging)."""
-    if t_f <= P[P_T1]:
-        return float(problem.vehicle.stages[1].propellant_mass)
+    """The last stage's propellant (kg) left at t_f with mass m_f (all of it before that stage ignites)."""
+    v = problem.vehicle
+    if t_f <= problem.mission.t0 + v.last_ignition:
+        return float(v.stages[-1].propellant_mass)
     return float(max(m_f - P[P_M_BURNOUT2], 0.0))
 
 

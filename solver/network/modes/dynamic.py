@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from ...model.constants import MAX_ARC_STEPS
-from ...model.params import P_HOLD_END, P_M_BURNOUT2, P_T1, P_T2
+from ...model.params import P_HOLD_END, P_M_BURNOUT2, P_PHASES, P_T2, PH_T_END, PH_WIDTH
 from ...model.physics import fast_atmosphere
 from ...model.problem import Problem
 from ...model.schema import spec
@@ -297,15 +297,23 @@ class DynamicModel(ArcModel):
         Climbing arcs only lose speed to gravity, drag and steering, so this bound never prunes a label
         that could still make orbit.
         """
-        v, mi = self.problem.vehicle, self.problem.mission
-        s1, s2 = v.stages
+        mi = self.problem.mission
         t, m, V = cand[:, S_T], cand[:, S_M], cand[:, S_V]
-        m_bo2 = self.P[P_M_BURNOUT2]
-        c1, c2 = s1.vacuum_isp * mi.g0, s2.vacuum_isp * mi.g0
-        t1 = self.P[P_T1]
-        left1 = np.clip(s1.mass_flow * (t1 - t), 0.0, None)
-        m2 = np.where(t < t1, m - left1 - s1.inert_mass, m)
-        dv = c1 * np.log(m / np.maximum(m - left1, 1e-9)) + c2 * np.log(np.maximum(m2, m_bo2) / m_bo2)
+        dv = np.zeros_like(V)
+        t_start = mi.t0
+        phases = self.problem.vehicle.phases
+        for k, ph in enumerate(phases):
+            t_end = self.P[P_PHASES + PH_WIDTH * k + PH_T_END]
+            if ph.mass_flow > 0.0:
+                c = ph.vacuum_thrust / ph.mass_flow   # m/s, the phase's vacuum exhaust speed
+                if k == len(phases) - 1:   # the last burn: all the mass down to the burnout mass
+                    m_bo = self.P[P_M_BURNOUT2]
+                    dv += c * np.log(np.maximum(m, m_bo) / m_bo)
+                    break
+                left = np.clip(ph.mass_flow * (t_end - np.maximum(t, t_start)), 0.0, None)
+                dv += c * np.log(m / np.maximum(m - left, 1e-9))
+                m = np.where(t < t_end, m - left - ph.drop, m)
+            t_start = t_end
         tol = self.problem.options.speed_tolerance or 0.0
         return ~(V + dv < mi.v_f * (1.0 - tol))
 

@@ -18,8 +18,9 @@ from numba import njit, prange
 from ...model.constants import MAX_ARC_STEPS, NUMBA_OPTS, PAR_OPTS, STALL_SPEED_M_S
 from ..layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T,
                       S_THETA, S_V)
-from ...model.params import P_DROP1, P_HOLD_END, P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_R0, P_RATE, P_T1, P_T2
-from ...model.physics import _eom_core, alpha_program, atmosphere_fast, saturation_limit, stage_at
+from ...model.params import P_HOLD_END, P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_R0, P_RATE, P_T2
+from ...model.physics import (_eom_core, alpha_program, atmosphere_fast, cut_at_event, event_drop, event_time,
+                              phase_at, saturation_limit, steps_back_over_event)
 
 
 ARC_LANDED = 0
@@ -124,11 +125,11 @@ def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
     """Fly under commanded alpha ac from (t, V, g, m, r, b, theta) until r = r_next.
 
     Steps are at most dt_max and aimed at the layer (a Newton step on r), split at t0 (end of the vertical
-    rise), t1 (stage-1 inert mass dropped) and t2. rec: (N, N_REC) array or (0, N_REC); one REC_* row a step.
+    rise) and at the staging events (where the phase's inert mass is dropped). rec: (N, N_REC) array or (0, N_REC); one REC_* row a step.
     Returns (status, t, V, g, m, r, b, theta, max |q alpha|, alpha at the start, steps, saturated upwards
     throughout, saturated downwards throughout).
     """
-    t_hold, t1, t2 = P[P_HOLD_END], P[P_T1], P[P_T2]
+    t_hold = P[P_HOLD_END]
     # Above the sensible atmosphere the flight is smooth (thrust and gravity): longer steps keep RK4 accurate.
     dtmax = P[P_DTMAX_HIGH] if r - P[P_R0] > P[P_H_HIGH] else P[P_DTMAX]
     if coasting(t, r, P):
@@ -154,19 +155,16 @@ def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
             dt = dtmax
         elif dt < -dtmax:
             dt = -dtmax
-        drop = False
+        event = -1
         if dt > 0.0:
             if t < t_hold < t + dt:
                 dt = t_hold - t
-            elif t < t1 < t + dt:
-                dt = t1 - t
-                drop = True
-            elif t < t2 < t + dt:
-                dt = t2 - t
-        elif (t + dt < t1 <= t) or (t + dt < t2 <= t) or (t + dt < t_hold <= t):
+            else:
+                dt, event = cut_at_event(t, dt, P)
+        elif (t + dt < t_hold <= t) or steps_back_over_event(t, dt, P):
             # A small overshoot just after an event: keep it rather than undo the event.
             return ARC_LANDED, t, V, g, m, r, b, th, qa_max, a0, n, all_up, all_down
-        st = stage_at(t + 0.5 * dt, P)   # the stage burning over the step (dt may be negative)
+        st = phase_at(t + 0.5 * dt, P)   # the phase burning over the step (dt may be negative)
         hold = t + 0.5 * dt < t_hold
         V, g, m, r, b, th, w, worst, a_s, q_s, up, down = attitude_step(V, g, m, r, b, th, ac, dt, hold, w, st, P,
                                                                         fa, aa, am, acl, acd)
@@ -176,9 +174,9 @@ def fly_arc(t, V, g, m, r, b, th, ac, r_next, P, fa, aa, am, acl, acd, rec):
             all_up = all_up and up
             all_down = all_down and down
         t += dt
-        if drop:
-            t = t1
-            m -= P[P_DROP1]
+        if event >= 0:
+            t = event_time(event, P)
+            m -= event_drop(event, P)
         qa = abs(q_s * a_s)
         if qa > qa_max:
             qa_max = qa
@@ -267,7 +265,8 @@ def fly_to_speed(start, commands, radii, v_target, P, fa, aa, am, acl, acd, rec)
     """Fly arcs k = 0..N-2 under commands[k] from start (t, V, gamma, m, r, beta, theta) up to radii[k], then the
     last command in time until V = v_target (the margin polish's end: the speed event, not a layer).
 
-    The last segment takes steps of at most dt_max_high (dt_max below high_altitude), cut at t2, and ends
+    The last segment takes steps of at most dt_max_high (dt_max below high_altitude), cut at the staging events,
+    and ends
     interpolated linearly inside the step that crosses v_target. An arc reaching v_target early ends there.
     rec: (M, N_REC) or (0, N_REC), the last segment's points. Returns (status, end state as in start, points
     recorded); status ARC_LANDED, an arc's failure, or ARC_TOO_LONG when burnout comes first.
@@ -295,10 +294,8 @@ def fly_to_speed(start, commands, radii, v_target, P, fa, aa, am, acl, acd, rec)
         if dt <= 1e-9:
             s[0], s[1], s[2], s[3], s[4], s[5], s[6] = t, V, g, m, r, b, th
             return ARC_TOO_LONG, s, n
-        drop = t < P[P_T1] < t + dt
-        if drop:
-            dt = P[P_T1] - t
-        st = stage_at(t + 0.5 * dt, P)
+        dt, event = cut_at_event(t, dt, P)
+        st = phase_at(t + 0.5 * dt, P)
         V1, g1, m1, r1, b1, th1, w, worst, a_s, q_s, up, down = attitude_step(V, g, m, r, b, th, ac, dt, False, w, st,
                                                                              P, fa, aa, am, acl, acd)
         if worst > 1.0 + LIMIT_SLACK:
@@ -322,9 +319,9 @@ def fly_to_speed(start, commands, radii, v_target, P, fa, aa, am, acl, acd, rec)
                     hi, v_hi = d, V1
             dt = d
         t, V, g, m, r, b, th = t + dt, V1, g1, m1, r1, b1, th1
-        if drop and not hit:
-            t = P[P_T1]
-            m -= P[P_DROP1]
+        if event >= 0 and not hit:
+            t = event_time(event, P)
+            m -= event_drop(event, P)
         if n < nrec:
             rec[n, REC_T], rec[n, REC_V], rec[n, REC_GAMMA], rec[n, REC_M] = t, V, g, m
             rec[n, REC_R], rec[n, REC_BETA], rec[n, REC_THETA] = r, b, th

@@ -9,8 +9,8 @@ from numba import njit, prange
 from ...model.constants import NUMBA_OPTS, PAR_OPTS
 from ..layout import (C_EVALUATED, C_FEASIBLE, C_PRUNED_QALPHA, C_PRUNED_STALL, C_PRUNED_TRIM, S_ALPHA, S_ALPHA_TRIM,
                      S_BETA, S_CTRL, S_DRAG, S_GAMMA, S_LIFT, S_M, S_QALPHA, S_R, S_T, S_V)
-from ...model.params import (P_AMAX, P_DROP1, P_GF, P_MU, P_QAMAX, P_S, P_T1, P_T2, P_TRIM, P_VF, P_WG, P_WT, P_WV)
-from ...model.physics import _bracket, alpha_program, coeff_at, invert_at, thrust_mdot
+from ...model.params import P_AMAX, P_GF, P_MU, P_QAMAX, P_S, P_TRIM, P_VF, P_WG, P_WT, P_WV
+from ...model.physics import _bracket, alpha_program, coeff_at, event_drop, event_time, invert_at, phase_from, thrust_mdot
 
 COST_ABSOLUTE, COST_SIGNED, COST_CHORD = 0, 1, 2
 COST_KINDS = {"absolute": COST_ABSOLUTE, "signed": COST_SIGNED, "chord": COST_CHORD}
@@ -30,8 +30,7 @@ def source_row(V, gin, m, t, rk, rho, p_amb, a_snd, P, aero_mach, out):
     alpha = alpha_program(t, P)
     q = 0.5 * rho * V * V
     g = P[P_MU] / (rk * rk)
-    t1, t2 = P[P_T1], P[P_T2]
-    st0 = 1 if t < t1 else (2 if t < t2 else 0)
+    st0 = phase_from(t, P)
     T0, md0 = thrust_mdot(st0, p_amb, P)
     km, wm = _bracket(V / a_snd, aero_mach)
     out[SRC_V], out[SRC_GIN], out[SRC_M], out[SRC_T] = V, gin, m, t
@@ -41,7 +40,7 @@ def source_row(V, gin, m, t, rk, rho, p_amb, a_snd, P, aero_mach, out):
     out[SRC_C] = T0 * math.sin(alpha)
     out[SRC_CA] = math.cos(alpha)
     out[SRC_T0], out[SRC_MD0] = T0, md0
-    out[SRC_SEG] = (t1 if st0 == 1 else (t2 if st0 == 2 else math.inf)) - t   # time to the next stage event
+    out[SRC_SEG] = (event_time(st0 - 1, P) if st0 > 0 else math.inf) - t   # time to the next staging event
     out[SRC_KM], out[SRC_WM] = km, wm
 
 
@@ -73,16 +72,11 @@ def paper_arc(src, rk, ri, cosd, sind, g, p_amb, P, aero_alpha, aero_cl, aero_cd
         # The arc stays within one stage (the common case).
         Vn = V + ((src[SRC_T0] * ca - D) / m - g * sgam) * dt
         return dt, Vn, gam, m - src[SRC_MD0] * dt, t + dt, a_trim, trim_bad, L, D
-    # Thrust integrates only while a stage burns; the arc is split at t1 and t2 (docs/MODEL.md).
-    t1, t2 = P[P_T1], P[P_T2]
+    # Thrust integrates phase by phase; the arc is split at the staging events (docs/MODEL.md).
     tt, rem, Vn, mn = t, dt, V, m
     while rem > 0.0:
-        if tt < t1:
-            st, seg_end = 1, t1
-        elif tt < t2:
-            st, seg_end = 2, t2
-        else:
-            st, seg_end = 0, math.inf
+        st = phase_from(tt, P)
+        seg_end = event_time(st - 1, P) if st > 0 else math.inf
         to_event = seg_end - tt
         h = min(rem, to_event)
         T, md = thrust_mdot(st, p_amb, P)
@@ -90,8 +84,8 @@ def paper_arc(src, rk, ri, cosd, sind, g, p_amb, P, aero_alpha, aero_cl, aero_cd
         mn -= md * h
         tt = seg_end if h == to_event else tt + h   # land exactly on the event: the loop always advances
         rem -= h
-        if st == 1 and tt >= t1:
-            mn -= P[P_DROP1]
+        if st > 0 and tt >= seg_end:
+            mn -= event_drop(st - 1, P)
     return dt, Vn, gam, mn, t + dt, a_trim, trim_bad, L, D
 
 

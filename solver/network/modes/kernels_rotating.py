@@ -23,9 +23,9 @@ import numpy as np
 from numba import njit, prange
 
 from ...model.constants import MAX_ARC_STEPS, NUMBA_OPTS, PAR_OPTS, STALL_SPEED_M_S
-from ...model.params import (P_DROP1, P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_HOLD_END, P_OMEGA, P_R0, P_RATE, P_T1, P_T2,
-                             P_T_LIFT)
-from ...model.physics import alpha_program, atmosphere_fast, saturation_limit, stage_at
+from ...model.params import P_DTMAX, P_DTMAX_HIGH, P_H_HIGH, P_HOLD_END, P_OMEGA, P_R0, P_RATE, P_T2, P_T_LIFT
+from ...model.physics import (alpha_program, atmosphere_fast, cut_at_event, event_drop, event_time, phase_at,
+                              saturation_limit, steps_back_over_event)
 from ...model.rotating_eom import (CTL_THETA, D_ALPHA, D_ALPHA_TOTAL, D_Q, D_SIDESLIP, N_DIAG, N_STATE, VREL_MIN_M_S,
                                    derivs_air, plane_normal)
 from ..layout import (S_ALPHA, S_ALPHA_TRIM, S_BETA, S_CTRL, S_GAMMA, S_HEADING, S_M, S_QALPHA, S_R, S_T, S_THETA,
@@ -219,12 +219,12 @@ def fly_arc_rot(t, y0, th, ac, r_next, P, fa, aa, am, acl, acd, yout, rec):
     """Fly under commanded alpha ac from (t, y0 = (r, v, m), theta) until |r| = r_next; the end state goes to yout.
 
     As kernels_dynamic.fly_arc: steps at most dt_max (dt_max_high above high_altitude), aimed at the layer by a
-    Newton step on |r|, split at the hold's end, t1 (stage-1 inert mass dropped) and t2; from rest on the pad
+    Newton step on |r|, split at the hold's end and the staging events (their inert mass dropped); from rest on the pad
     (no radial speed yet) the first step is dt_max. rec: (N, N_RREC) or (0, N_RREC), one row a step.
     Returns (status, t, theta, max q alpha_total, pitch alpha at the start, steps, saturated upwards
     throughout, saturated downwards throughout).
     """
-    t_hold, t1, t2 = P[P_HOLD_END], P[P_T1], P[P_T2]
+    t_hold = P[P_HOLD_END]
     k1, k2, k3, k4 = np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE)
     yt = np.empty(N_STATE)
     diag = np.empty(N_DIAG)
@@ -268,19 +268,16 @@ def fly_arc_rot(t, y0, th, ac, r_next, P, fa, aa, am, acl, acd, yout, rec):
             dt = dtmax
         elif dt < -dtmax:
             dt = -dtmax
-        drop = False
+        event = -1
         if dt > 0.0:
             if t < t_hold < t + dt:
                 dt = t_hold - t
-            elif t < t1 < t + dt:
-                dt = t1 - t
-                drop = True
-            elif t < t2 < t + dt:
-                dt = t2 - t
-        elif (t + dt < t1 <= t) or (t + dt < t2 <= t) or (t + dt < t_hold <= t):
+            else:
+                dt, event = cut_at_event(t, dt, P)
+        elif (t + dt < t_hold <= t) or steps_back_over_event(t, dt, P):
             # A small overshoot just after an event: keep it rather than undo the event.
             return ARC_LANDED, t, th, qa_max, a0, n, all_up, all_down
-        st = stage_at(t + 0.5 * dt, P)
+        st = phase_at(t + 0.5 * dt, P)
         hold = t + 0.5 * dt < t_hold
         th, w, worst, a_s, q_s, up, down = rot_step(t, y, th, ac, dt, hold, w, st, P, fa, aa, am, acl, acd,
                                                     k1, k2, k3, k4, yt, diag)
@@ -292,9 +289,9 @@ def fly_arc_rot(t, y0, th, ac, r_next, P, fa, aa, am, acl, acd, yout, rec):
             all_up = all_up and up
             all_down = all_down and down
         t += dt
-        if drop:
-            t = t1
-            y[6] -= P[P_DROP1]
+        if event >= 0:
+            t = event_time(event, P)
+            y[6] -= event_drop(event, P)
         qa = abs(q_s * a_s)
         if qa > qa_max:
             qa_max = qa
@@ -438,7 +435,7 @@ def fly_to_speed_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl,
     yt, ys = np.empty(N_STATE), np.empty(N_STATE)
     diag = np.empty(N_DIAG)
     ac = commands[n_arcs - 1]
-    t1, t2 = P[P_T1], P[P_T2]
+    t2 = P[P_T2]
     w = 0.0
     n = 0
     nrec = rec.shape[0]
@@ -447,10 +444,8 @@ def fly_to_speed_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl,
         dt = min(P[P_DTMAX_HIGH] if R - P[P_R0] > P[P_H_HIGH] else P[P_DTMAX], t2 - t)
         if dt <= 1e-9:
             return ARC_TOO_LONG, t, th, n
-        drop = t < t1 < t + dt
-        if drop:
-            dt = t1 - t
-        st = stage_at(t + 0.5 * dt, P)
+        dt, event = cut_at_event(t, dt, P)
+        st = phase_at(t + 0.5 * dt, P)
         for i in range(N_STATE):
             ys[i] = y[i]
         v0 = _speed(y)
@@ -480,9 +475,9 @@ def fly_to_speed_rot(t0, y0, th0, commands, radii, v_target, P, fa, aa, am, acl,
             dt = d
         t += dt
         th, w = th1, w1
-        if drop and not hit:
-            t = t1
-            y[6] -= P[P_DROP1]
+        if event >= 0 and not hit:
+            t = event_time(event, P)
+            y[6] -= event_drop(event, P)
         if n < nrec:
             rec[n, RR_T] = t
             for i in range(N_STATE):

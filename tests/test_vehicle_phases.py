@@ -1,0 +1,165 @@
+"""The vehicle as burn phases: stages in series, strap-on booster groups, coasts and a fairing, compiled once and
+read by every integrator; and the errors for a vehicle that cannot be staged or cannot lift off."""
+from __future__ import annotations
+
+import pytest
+
+from solver import ProblemError, build_problem, default_problem, flat_values, load_problem, solve
+from solver.model.constants import G0_M_S2
+from solver.model.params import P_M_BURNOUT2, P_T2, pack
+from solver.model.physics import event_drops, event_times, phase_at, stage_v, thrust_mdot
+from solver.model.program import fly_program
+from solver.model.resources import VEHICLES_DIR
+from solver.model.simulate import PiecewiseAlpha, fly, initial_state
+
+THREE_STAGE = VEHICLES_DIR / "three_stage_coast.toml"
+
+
+def with_keys(**keys):
+    """The default problem with dotted keys set (double underscores for dots)."""
+    return build_problem({k.replace("__", "."): v for k, v in keys.items()}, base=default_problem())
+
+
+def boosted(**extra):
+    """The default vehicle with two strap-on groups: two motors from lift-off, two more at their burnout."""
+    b = dict(count=2, propellant_mass=900.0, inert_mass=150.0, vacuum_thrust=60000.0, vacuum_isp=260.0,
+             nozzle_exit_area=0.1)
+    keys = {f"booster.1.{k}": v for k, v in b.items()} | {"booster.1.name": "first pair"}
+    keys |= {f"booster.2.{k}": v for k, v in b.items()} | {"booster.2.name": "second pair",
+                                                           "booster.2.ignition": "first pair"}
+    return build_problem(keys | extra, base=default_problem())
+
+
+def test_default_vehicle_is_two_phases_at_the_stage_burnouts():
+    v = default_problem().vehicle
+    assert [(p.stage, p.drop) for p in v.phases] == [(1, 1600.0), (2, 0.0)]
+    assert v.phases[0].t_end == v.stages[0].burn_time
+    assert v.phases[1].t_end == v.stages[0].burn_time + v.stages[1].burn_time   # the sum the kernels always used
+
+
+def test_three_stage_vehicle_with_a_coast_compiles_and_flies():
+    p = load_problem(THREE_STAGE)
+    v = p.vehicle
+    s1, s2, s3 = v.stages
+    t2 = s1.burn_time + s2.burn_time
+    assert [(ph.stage, round(ph.t_end, 6)) for ph in v.phases] == [
+        (1, round(s1.burn_time, 6)), (2, round(t2, 6)), (0, round(t2 + 15.0, 6)),
+        (3, round(t2 + 15.0 + s3.burn_time, 6))]
+    coast = v.phases[2]
+    assert coast.coast and coast.vacuum_thrust == 0.0 and coast.drop == 0.0
+    assert [ph.drop for ph in v.phases] == [s1.inert_mass, s2.inert_mass, 0.0, 0.0]
+    P, tab = pack(p)
+    assert P[P_M_BURNOUT2] == v.upper_mass + s3.inert_mass
+    mid = 0.5 * (v.phases[2].t_start + v.phases[2].t_end)
+    assert phase_at(mid, P) == 3 and thrust_mdot(3, 0.0, P) == (0.0, 0.0)
+    assert stage_v([1.0, mid, P[P_T2] - 1.0, P[P_T2] + 1.0], P).tolist() == [1, 0, 3, 0]
+    # An uncontrolled flight to the last burnout, by solve_ivp: the mass there is the burnout mass (every
+    # propellant burnt, every inert mass dropped, nothing lost in the coast).
+    t_end = float(P[P_T2])
+    fl = fly(p, PiecewiseAlpha([0.0, t_end], [0.0, 0.0]), 0.0, initial_state(p), t_end, P=P, tab=tab)
+    assert fl.status == "ok"
+    assert fl.y[-1, 2] == pytest.approx(v.upper_mass + s3.inert_mass, abs=1e-6)
+
+
+def test_three_stage_solve_reaches_orbit_and_its_re_simulation_agrees():
+    s = solve(load_problem(THREE_STAGE), certify=False)
+    assert s.status == "optimal", s.message
+    assert s.summary["stage2_propellant_left_kg"] > 100.0          # the kick motor's propellant left
+    assert abs(s.resim["final_dm_kg"]) < 1e-6 and abs(s.resim["final_dh_m"]) < 1.0
+    cert = solve(load_problem(THREE_STAGE)).summary["certificate"]
+    assert cert["status"] == "not run" and "two burn phases" in cert["reason"]
+
+
+def test_a_booster_group_igniting_at_another_groups_burnout():
+    p = boosted()
+    v = p.vehicle
+    b1, b2 = v.boosters
+    tb = b1.burn_time
+    assert tb == pytest.approx(2 * 900.0 / (2 * 60000.0 / (260.0 * G0_M_S2)))
+    phases = v.phases
+    assert [ph.boosters for ph in phases] == [("first pair",), ("second pair",), (), ()]
+    assert phases[0].t_end == pytest.approx(tb) and phases[1].t_end == pytest.approx(2 * tb)
+    assert phases[0].drop == 2 * 150.0 and phases[1].drop == 2 * 150.0
+    assert phases[2].drop == v.stages[0].inert_mass
+    s1 = v.stages[0]
+    assert phases[0].vacuum_thrust == s1.vacuum_thrust + 2 * 60000.0
+    assert phases[0].mass_flow == pytest.approx(s1.mass_flow + b1.mass_flow)
+    assert v.liftoff_mass == default_problem().vehicle.liftoff_mass + 4 * 1050.0
+    # Every integrator sees the same staging: the eq 9 program flight by RK4 and by solve_ivp end alike, and the
+    # mass bookkeeping of the solve_ivp flight closes.
+    P, tab = pack(p)
+    assert event_times(P).size == 4 and event_drops(P).tolist() == [300.0, 300.0, 1600.0, 0.0]
+    rk = fly_program(p, method="rk4")["figures"]
+    ref = fly_program(p, method="solve_ivp")["figures"]
+    assert rk["final_time_s"] == pytest.approx(ref["final_time_s"], abs=0.05)
+    assert rk["final_mass_kg"] == pytest.approx(ref["final_mass_kg"], abs=0.05)
+    assert rk["final_V_m_s"] == pytest.approx(ref["final_V_m_s"], abs=0.5)
+
+
+def test_a_fairing_is_dropped_at_its_time():
+    p = with_keys(vehicle__fairing_mass=40.0, vehicle__fairing_jettison_time=150.0)
+    v = p.vehicle
+    assert [round(ph.t_end, 3) for ph in v.phases] == [round(v.t1, 3), 150.0, round(v.t2, 3)]
+    assert v.phases[1].drop == 40.0 and v.phases[1].jettisoned == ("fairing",)
+    assert v.phases[1].stage == v.phases[2].stage == 2
+    assert v.liftoff_mass == default_problem().vehicle.liftoff_mass + 40.0
+    P, tab = pack(p)
+    t_end = float(P[P_T2])
+    fl = fly(p, PiecewiseAlpha([0.0, t_end], [0.0, 0.0]), 0.0, initial_state(p), t_end, P=P, tab=tab)
+    assert fl.y[-1, 2] == pytest.approx(v.burnout_mass, abs=1e-6)
+
+
+def test_new_vehicle_keys_round_trip_through_flat_values():
+    p = boosted(**{"stage.2.coast_before": 5.0})
+    q = build_problem(flat_values(p))
+    assert q.vehicle == p.vehicle
+    assert [ph.t_end for ph in q.vehicle.phases] == [ph.t_end for ph in p.vehicle.phases]
+
+
+@pytest.mark.parametrize("keys, field, words", [
+    # an empty group
+    ({"booster.1.count": 0}, "booster.1.count", "an integer in [1, 100]"),
+    # groups that overlap: one outlasts stage 1 (it would burn beside stage 2), two of one name
+    ({"booster.1.propellant_mass": 20000.0}, "booster.1.propellant_mass", "burns out by stage 1's separation"),
+    ({"booster.2.name": "first pair"}, "booster.2.name", "a name no other booster group has"),
+    ({"booster.2.ignition": "third pair"}, "booster.2.ignition", "or the name of a booster group listed before"),
+    # a zero burn time
+    ({"stage.2.vacuum_isp": 1e-6}, "stage.2.propellant_mass", "a burn time propellant / mass flow of at least"),
+    # a coast before the first stage; a fairing without its time
+    ({"stage.1.coast_before": 3.0}, "stage.1.coast_before", "0 s (stage 1 ignites at lift-off)"),
+    ({"vehicle.fairing_mass": 40.0}, "vehicle.fairing_jettison_time", "before the last burnout"),
+    # an orbit below the surface
+    ({"final.altitude": -1000.0}, "final.altitude", "a finite number in (0, 2e+06] m"),
+    # a payload the vehicle cannot lift off with
+    ({"vehicle.upper_mass": 40000.0}, "vehicle.upper_mass", "a mass the lift-off thrust can raise"),
+])
+def test_bad_vehicles_are_one_line_errors_naming_the_field(keys, field, words):
+    with pytest.raises(ProblemError) as e:
+        boosted(**keys)
+    msg = str(e.value)
+    assert msg.startswith(f"{field}: must be ") and words in msg and "\n" not in msg, msg
+
+
+def test_the_lift_off_check_names_the_largest_upper_mass():
+    with pytest.raises(ProblemError) as e:
+        with_keys(vehicle__upper_mass=30000.0)
+    most = float(str(e.value).split("upper mass below ")[1].split(" kg")[0])
+    with_keys(vehicle__upper_mass=most - 1.0)                      # lifts off
+    with pytest.raises(ProblemError):
+        with_keys(vehicle__upper_mass=most + 1.0)
+
+
+def test_stage_and_booster_counts_are_bounded(tmp_path):
+    text = (VEHICLES_DIR / "default.toml").read_text()
+    stage = text[text.index("[[stage]]"):text.index("[[stage]]", text.index("[[stage]]") + 1)]
+    path = tmp_path / "six.toml"
+    path.write_text(text.replace(stage, stage * 5, 1))
+    with pytest.raises(ProblemError, match=r"^stage: must be 1 to 5 \[\[stage\]\] tables, got 6"):
+        load_problem(path)
+
+
+def test_the_vertical_rise_must_end_before_the_first_staging_event():
+    p = boosted()
+    with pytest.raises(ProblemError, match=r"^alpha_program.vertical_time: must be below the first staging event"):
+        p.replace(alpha_program={"vertical_time": p.vehicle.phases[0].t_end + 1.0})
+    p.replace(alpha_program={"vertical_time": p.vehicle.phases[0].t_end - 1.0})

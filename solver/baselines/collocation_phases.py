@@ -37,11 +37,12 @@ VREL_EPS_M_S = 1e-3          # smooths |v_rel| so its derivatives exist on the p
 R_BOX = 2.0                  # |r_i| <= R_BOX R_e: a loose box keeping stray iterates finite
 V_BOX_M_S = 20000.0
 # The crude guess is solved on a coarse mesh first, then the fine mesh from that optimum at a small initial barrier
-# with the iterate kept at its bounds (a warm start: IPOPT's default push would move a free end at its latest
-# time ~10 s inward). Measured on the Delta III: 26 + 10 iterations; straight on the fine mesh, 33 and twice the time.
+# with the iterate kept at its bounds (a warm start: IPOPT's default push would move a free end resting at its
+# latest time ~10 s inward). Measured on the Delta III (2.5 s mesh): 26 + 10 iterations, 3.2 s; straight on the fine
+# mesh, 68 iterations, 13.5 s; the maximum payload's fine solve 15 iterations, 379 at IPOPT's default start.
 COARSE_MESH_S = 20.0         # s, interval length of the default coarse mesh
 # s, of the default fine mesh. The piecewise-constant thrust direction costs ~c h^2 of the optimum: on the Delta III
-# 0.35, 0.09, 0.022 kg at 5, 2.5, 1.25 s (Richardson's limit of the three: 7529.712 kg).
+# 0.35, 0.09, 0.024 kg at 5, 2.5, 1.25 s (the Richardson limit of the three: 7529.71 kg).
 FINE_MESH_S = 2.5
 IPOPT_OPTIONS_PHASES = dict(IPOPT_OPTIONS, **{"ipopt.max_cpu_time": 600.0})
 WARM_IPOPT_OPTIONS = {"ipopt.mu_init": 1e-5, "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8}
@@ -335,7 +336,7 @@ class _PhaseNLP:
         x0 = ca.vertcat(r0 / R_SCALE_M, v0 / V_SCALE_M_S, m0 / M_SCALE_KG)
         r_hi = R_BOX * earth.radius / R_SCALE_M
         lo = np.array([-r_hi] * 3 + [-V_BOX_M_S / V_SCALE_M_S] * 3 + [0.0])
-        hi = np.array([r_hi] * 3 + [V_BOX_M_S / V_SCALE_M_S] * 3 + [1.01 * inp["liftoff_mass"] / M_SCALE_KG])
+        hi = np.array([r_hi] * 3 + [V_BOX_M_S / V_SCALE_M_S] * 3 + [2.0 * inp["liftoff_mass"] / M_SCALE_KG])
         self.X, self.U = [], []
         x_prev = None
         for k, (ph, n) in enumerate(zip(phases, self.mesh)):

@@ -38,8 +38,9 @@ R_BOX = 2.0                  # |r_i| <= R_BOX R_e: a loose box keeping stray ite
 V_BOX_M_S = 20000.0
 # The crude guess is solved on a coarse mesh first, then the fine mesh from that optimum at a small initial barrier
 # with the iterate kept at its bounds (a warm start: IPOPT's default push would move a free end resting at its
-# latest time ~10 s inward). Measured on the Delta III (2.5 s mesh): 26 + 10 iterations, 3.2 s; straight on the fine
-# mesh, 68 iterations, 13.5 s; the maximum payload's fine solve 15 iterations, 379 at IPOPT's default start.
+# latest time ~10 s inward). Measured on the Delta III (2.5 s mesh): 25 + 15 iterations, ~4 s; straight on the fine
+# mesh, 55 iterations, 20 s; the maximum payload's fine solve 13 iterations, 32 at IPOPT's default start (379 with
+# a tighter mass box).
 COARSE_MESH_S = 20.0         # s, interval length of the default coarse mesh
 # s, of the default fine mesh. The piecewise-constant thrust direction costs ~c h^2 of the optimum: on the Delta III
 # 0.35, 0.09, 0.024 kg at 5, 2.5, 1.25 s (the Richardson limit of the three: 7529.71 kg).
@@ -583,7 +584,7 @@ def solve_phases(phases, liftoff_mass: float, *, earth: Earth, atmosphere: Atmos
     payload a decision variable, lift-off mass = liftoff_mass - payload + it; needs final_dry_mass).
     mesh: intervals per phase (default ~FINE_MESH_S s each). A crude guess (guess_profile) is solved on
     coarse_mesh first ("auto": ~COARSE_MESH_S s intervals; None: straight on mesh), first without the RAAN / argp
-    conditions when continuation is set (the Delta III converges without: 36 iterations in all, 86 with it); each
+    conditions when continuation is set (the Delta III converges without: 40 iterations in all, 73 with it); each
     later solve starts from the previous one.
     expand: evaluate the dynamics as SX (default unless the atmosphere is a custom model, which may hold
     interpolants that cannot expand)."""

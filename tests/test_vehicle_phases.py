@@ -163,3 +163,62 @@ def test_the_vertical_rise_must_end_before_the_first_staging_event():
     with pytest.raises(ProblemError, match=r"^alpha_program.vertical_time: must be below the first staging event"):
         p.replace(alpha_program={"vertical_time": p.vehicle.phases[0].t_end + 1.0})
     p.replace(alpha_program={"vertical_time": p.vehicle.phases[0].t_end - 1.0})
+
+
+DELTA3_FILE = """
+[vehicle]
+name = "delta-iii"
+reference_diameter = 4.0          # m: S = 4 pi m^2
+upper_mass = 4164.0               # kg, payload
+
+[[stage]]
+name = "core"
+propellant_mass = 95550.0
+inert_mass = 8830.0
+vacuum_thrust = 1083100.0
+vacuum_isp = {core_isp!r}
+nozzle_exit_area = 0.0
+
+[[stage]]
+name = "second"
+propellant_mass = 16820.0
+inert_mass = 2480.0
+vacuum_thrust = 110094.0
+vacuum_isp = {second_isp!r}
+nozzle_exit_area = 0.0
+
+[[booster]]
+name = "six solids"
+count = 6
+propellant_mass = 17010.0
+inert_mass = 2280.0
+vacuum_thrust = 628500.0
+vacuum_isp = {solid_isp!r}
+nozzle_exit_area = 0.0
+
+[[booster]]
+name = "three solids"
+count = 3
+ignition = "six solids"
+propellant_mass = 17010.0
+inert_mass = 2280.0
+vacuum_thrust = 628500.0
+vacuum_isp = {solid_isp!r}
+nozzle_exit_area = 0.0
+"""
+
+
+def test_the_delta_iii_vehicle_is_entered_as_a_vehicle_file(tmp_path):
+    from solver.baselines.collocation_phases import (DELTA3_CORE, DELTA3_SECOND, DELTA3_SOLID, burn_phases,
+                                                     delta3_vehicle, isp_s)
+    path = tmp_path / "delta3.toml"
+    path.write_text(DELTA3_FILE.format(core_isp=isp_s(DELTA3_CORE), second_isp=isp_s(DELTA3_SECOND),
+                                       solid_isp=isp_s(DELTA3_SOLID)))
+    v = load_problem(path).vehicle
+    assert v.liftoff_mass == pytest.approx(301454.0)
+    assert [round(ph.t_end, 6) for ph in v.phases] == [75.2, 150.4, 261.0, 961.0]
+    assert [ph.drop for ph in v.phases] == pytest.approx([6 * 2280.0, 3 * 2280.0, 8830.0, 0.0])
+    assert v.reference_area == pytest.approx(4 * 3.141592653589793)
+    # the collocation's phases come from the same table
+    row = lambda p: (p.t_start, p.t_end, p.vacuum_thrust, p.mass_flow, p.drop_at_start, float(p.free_end))
+    assert [row(p) for p in burn_phases(v)] == [pytest.approx(row(p)) for p in burn_phases(delta3_vehicle())]

@@ -742,24 +742,36 @@ def mass_flow_kg_s(motor) -> float:
     return motor[2] / (G0_M_S2 * isp_s(motor))
 
 
+def burn_phases(vehicle) -> list[BurnPhase]:
+    """solve_phases' phases of a project Vehicle (solver.model.problem): its compiled phase table, each phase's
+    drop moved to the start of the next, the last burn's cutoff free."""
+    table = vehicle.phases
+    return [BurnPhase(ph.t_start, ph.t_end, ph.vacuum_thrust, ph.exit_area, ph.mass_flow,
+                      drop_at_start=table[k - 1].drop if k else 0.0, free_end=k == len(table) - 1)
+            for k, ph in enumerate(table)]
+
+
+def delta3_vehicle():
+    """The Delta III as a project Vehicle: the core and the second stage in series, the six solids lit at lift-off
+    and the three lit at their burnout (all nine carried from lift-off), S = 4 pi m^2 (d = 4 m)."""
+    from ..model.problem import Booster, Stage, Vehicle
+    sol, core, sec = DELTA3_SOLID, DELTA3_CORE, DELTA3_SECOND
+    stage = lambda name, m: Stage(name, m[1], m[0] - m[1], m[2], isp_s(m), 0.0)
+    solids = lambda name, n, ignition: Booster(name, n, sol[1], sol[0] - sol[1], sol[2], isp_s(sol), 0.0, ignition)
+    return Vehicle("delta-iii", 4.0, DELTA3_PAYLOAD_KG, (stage("core", core), stage("second", sec)),
+                   (solids("six solids", DELTA3_SOLIDS_FIRST, "liftoff"),
+                    solids("three solids", DELTA3_SOLIDS_SECOND, "six solids")))
+
+
 def delta3_phases() -> dict:
     """The Delta III benchmark's inputs to solve_phases (maximum final mass, the payload and the second stage's
-    inert mass given): [0, 75.2] s the core and six solids (the other three carried unlit); at 75.2 s the six's
-    inert masses dropped; [75.2, 150.4] s the core and three solids; their inert masses dropped; [150.4, 261] s
-    the core; its inert mass dropped; [261, 961] s the second stage, cutoff free."""
-    sol, core, sec = DELTA3_SOLID, DELTA3_CORE, DELTA3_SECOND
-    tb = sol[3]
-    f_sol, f_core, f_sec = mass_flow_kg_s(sol), mass_flow_kg_s(core), mass_flow_kg_s(sec)
-    inert_sol = sol[0] - sol[1]
-    t1, t2, t3, t4 = tb, 2 * tb, core[3], core[3] + sec[3]
-    phases = [
-        BurnPhase(0.0, t1, DELTA3_SOLIDS_FIRST * sol[2] + core[2], 0.0, DELTA3_SOLIDS_FIRST * f_sol + f_core),
-        BurnPhase(t1, t2, DELTA3_SOLIDS_SECOND * sol[2] + core[2], 0.0, DELTA3_SOLIDS_SECOND * f_sol + f_core,
-                  drop_at_start=DELTA3_SOLIDS_FIRST * inert_sol),
-        BurnPhase(t2, t3, core[2], 0.0, f_core, drop_at_start=DELTA3_SOLIDS_SECOND * inert_sol),
-        BurnPhase(t3, t4, sec[2], 0.0, f_sec, drop_at_start=core[0] - core[1], free_end=True),
-    ]
-    liftoff = (DELTA3_SOLIDS_FIRST + DELTA3_SOLIDS_SECOND) * sol[0] + core[0] + sec[0] + DELTA3_PAYLOAD_KG
+    inert mass given), from delta3_vehicle: [0, 75.2] s the core and six solids (the other three carried unlit);
+    at 75.2 s the six's inert masses dropped; [75.2, 150.4] s the core and three solids; their inert masses
+    dropped; [150.4, 261] s the core; its inert mass dropped; [261, 961] s the second stage, cutoff free."""
+    sec = DELTA3_SECOND
+    vehicle = delta3_vehicle()
+    phases = burn_phases(vehicle)
+    liftoff = vehicle.liftoff_mass
     tg = DELTA3_TARGET
     return dict(phases=phases, liftoff_mass=liftoff, payload=DELTA3_PAYLOAD_KG, final_dry_mass=sec[0] - sec[1],
                 earth=Earth(DELTA3_MU_M3_S2, DELTA3_R_E_M, DELTA3_OMEGA_RAD_S),

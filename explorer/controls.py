@@ -13,6 +13,7 @@ from solver import MODES, Problem, ProblemError, Weights, build_problem, flat_va
 from solver.model import rotating, schema
 from solver.model.problem import data_folders_text
 from solver.model.resources import DATA_FOLDERS, DEFAULT_VEHICLE, VEHICLES_DIR
+from solver.model.phases import describe as describe_phases
 from solver.model.schema import STAGE, Spec
 from solver.network.modes import choices
 
@@ -273,7 +274,7 @@ class Controls:
     def _note_vehicle(self, prob: Problem) -> None:
         v, mi = prob.vehicle, prob.mission
         self.vehicle_note.content = (
-            f"{v.name}: lift-off {v.liftoff_mass:,.0f} kg, t1 = {v.t1:.1f} s, t2 = {v.t2:.1f} s; "
+            f"{v.name}: lift-off {v.liftoff_mass:,.0f} kg; {describe_phases(v.phases)}; "
             f"target h_f = {mi.h_f / 1e3:.0f} km, V_f = {mi.v_f:,.1f} m/s")
 
     # ------------------------------------------------------------------ values <-> Problem

@@ -1,11 +1,14 @@
-"""The vehicle as burn phases: stages in series, strap-on booster groups, coasts and a fairing, compiled once and
-read by every integrator; and the errors for a vehicle that cannot be staged or cannot lift off."""
+"""The vehicle as burn phases (stages in series, strap-on booster groups, coasts and a fairing, compiled once and
+read by every integrator), elliptic targets, and the errors for a vehicle that cannot be staged or lift off or an
+orbit that cannot be flown to."""
 from __future__ import annotations
+
+import math
 
 import pytest
 
 from solver import ProblemError, build_problem, default_problem, flat_values, load_problem, solve
-from solver.model.constants import G0_M_S2
+from solver.model.constants import DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, G0_M_S2
 from solver.model.params import P_M_BURNOUT2, P_T2, pack
 from solver.model.physics import event_drops, event_times, phase_at, stage_v, thrust_mdot
 from solver.model.program import fly_program
@@ -222,3 +225,96 @@ def test_the_delta_iii_vehicle_is_entered_as_a_vehicle_file(tmp_path):
     # the collocation's phases come from the same table
     row = lambda p: (p.t_start, p.t_end, p.vacuum_thrust, p.mass_flow, p.drop_at_start, float(p.free_end))
     assert [row(p) for p in burn_phases(v)] == [pytest.approx(row(p)) for p in burn_phases(delta3_vehicle())]
+
+
+def test_a_solution_file_written_before_phases_and_elliptic_targets_still_loads(tmp_path):
+    """Files of version 0.2.0 have no boosters, coasts, fairing or orbit keys, and the mission's gamma_f."""
+    import json
+
+    from solver import Solution
+    s = solve(default_problem(dynamic={"layers": 12, "polish_knots": 0}), certify=False)
+    path = s.save(tmp_path)["json"]
+    d = json.loads(path.read_text())
+    veh, mission = d["problem"]["vehicle"], d["problem"]["mission"]
+    for k in ("boosters", "fairing_mass", "fairing_jettison_time"):
+        del veh[k]
+    for st in veh["stages"]:
+        del st["coast_before"]
+    mission["gamma_f"] = mission.pop("flight_path_angle")
+    for k in ("perigee_altitude", "apogee_altitude", "semi_major_axis", "eccentricity", "raan",
+              "argument_of_perigee"):
+        del mission[k]
+    path.write_text(json.dumps(d))
+    old = Solution.load(path)
+    assert old.problem.vehicle == s.problem.vehicle and old.problem.mission == s.problem.mission
+    assert old.summary["stage2_propellant_left_kg"] == s.summary["stage2_propellant_left_kg"]
+
+
+# ------------------------------------------------------------------------------------------------ elliptic targets
+
+def elliptic(**keys):
+    return with_keys(final__flight_path_angle="auto", **keys)
+
+
+def test_an_elliptic_target_by_perigee_and_apogee_or_by_a_and_e():
+    m = elliptic(final__perigee_altitude=200e3, final__apogee_altitude=600e3).mission
+    r_p, r_a = m.R0 + 200e3, m.R0 + 600e3
+    a, e = 0.5 * (r_p + r_a), (r_a - r_p) / (r_a + r_p)
+    assert (m.orbit_a, m.orbit_e) == pytest.approx((a, e))
+    r = m.R0 + m.h_f                                         # the insertion at final.altitude, 250 km
+    assert m.v_f == pytest.approx(math.sqrt(m.mu * (2 / r - 1 / a)))
+    h = math.sqrt(m.mu * a * (1 - e * e))
+    assert m.gamma_f == pytest.approx(math.acos(h / (r * m.v_f))) and m.gamma_f > 0   # climbing, past perigee
+    same = elliptic(final__semi_major_axis=a, final__eccentricity=e).mission
+    assert (same.v_f, same.gamma_f) == pytest.approx((m.v_f, m.gamma_f))
+    # a circular target is as it always was
+    c = default_problem().mission
+    assert (c.v_f, c.gamma_f, c.orbit_e) == (math.sqrt(c.mu / (c.R0 + c.h_f)), 0.0, 0.0)
+
+
+def test_the_network_flies_to_an_elliptic_target_at_its_insertion_altitude():
+    p = elliptic(final__perigee_altitude=200e3, final__apogee_altitude=600e3)
+    s = solve(p, certify=False)
+    assert s.status == "optimal", s.message
+    m = p.mission
+    V, g = s.trajectory["V"][-1], s.trajectory["gamma"][-1]
+    assert abs(V - m.v_f) <= DEFAULT_SPEED_TOLERANCE * m.v_f
+    assert abs(g - m.gamma_f) <= DEFAULT_GAMMA_TOLERANCE_RAD
+    assert abs(s.trajectory["h"][-1] - m.h_f) < 1000.0
+
+
+@pytest.mark.parametrize("keys, field, words", [
+    ({"final.perigee_altitude": 200e3}, "final.apogee_altitude", "given with final.perigee_altitude"),
+    ({"final.perigee_altitude": 300e3, "final.apogee_altitude": 200e3}, "final.apogee_altitude",
+     "at least final.perigee_altitude"),
+    # an orbit below the surface
+    ({"final.semi_major_axis": 7.0e6, "final.eccentricity": 0.2}, "final.eccentricity",
+     "an orbit with its perigee above the surface"),
+    ({"final.perigee_altitude": -10e3, "final.apogee_altitude": 600e3}, "final.perigee_altitude",
+     "a finite number in (0, 1e+09] m"),
+    # the insertion altitude off the orbit
+    ({"final.perigee_altitude": 300e3, "final.apogee_altitude": 600e3}, "final.altitude",
+     "an insertion altitude on the target orbit"),
+    ({"final.perigee_altitude": 200e3, "final.apogee_altitude": 600e3, "final.semi_major_axis": 7.0e6,
+      "final.eccentricity": 0.01}, "final.semi_major_axis", "auto when final.perigee_altitude"),
+])
+def test_bad_orbits_are_one_line_errors_naming_the_field(keys, field, words):
+    with pytest.raises(ProblemError) as e:
+        build_problem({"final.flight_path_angle": "auto", **keys}, base=default_problem())
+    msg = str(e.value)
+    assert msg.startswith(f"{field}: must be ") and words in msg and "\n" not in msg, msg
+
+
+def test_a_flight_path_angle_off_the_elliptic_orbit_is_refused():
+    with pytest.raises(ProblemError, match=r"^final.flight_path_angle: must be auto or \+-1.1"):
+        with_keys(final__perigee_altitude=200e3, final__apogee_altitude=600e3)   # the default file's 0 deg
+    flipped = elliptic(final__perigee_altitude=200e3, final__apogee_altitude=600e3).mission
+    down = with_keys(final__perigee_altitude=200e3, final__apogee_altitude=600e3,
+                     final__flight_path_angle=-math.degrees(flipped.gamma_f)).mission
+    assert down.gamma_f == pytest.approx(-flipped.gamma_f)
+
+
+def test_the_network_refuses_an_orientation_it_does_not_fly_to():
+    p = elliptic(final__perigee_altitude=200e3, final__apogee_altitude=600e3, final__raan=270.0)
+    with pytest.raises(ProblemError, match=r"^final.raan: must be off for the network"):
+        solve(p, certify=False)

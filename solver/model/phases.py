@@ -133,3 +133,14 @@ def compile_phases(stages: Sequence[Motor], coasts: Sequence[float], boosters: S
         phases.append(Phase(t0, te, tv, ae, md, drop, stage, tuple(burning), tuple(gone)))
         t0 = te
     return tuple(phases)
+
+
+def describe(phases: Sequence[Phase]) -> str:
+    """One line of a vehicle's phases for summaries: what burns until when (s from lift-off) and what leaves there,
+    e.g. "stage 1 + six solids to 75.2 s (six solids off), stage 1 + three solids to 150.4 s (...), ..."."""
+    parts = []
+    for ph in phases:
+        what = "coast" if ph.coast else " + ".join([f"stage {ph.stage}"] * bool(ph.stage) + list(ph.boosters))
+        off = f" ({', '.join(ph.jettisoned)} off)" if ph.jettisoned else ""
+        parts.append(f"{what} to {ph.t_end:.1f} s{off}")
+    return ", ".join(parts)

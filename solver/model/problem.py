@@ -27,6 +27,8 @@ __all__ = ["AeroTables", "AlphaProgram", "Booster", "Phase", "AtmosphereTable", 
            "build_problem", "check_data_path", "default_problem", "flat_values", "load_problem"]
 
 
+ORBIT_MATCH_M = 1e-3       #: m, an insertion this close outside [r_p, r_a] is on the orbit (rounding of the keys)
+ORBIT_MATCH_RAD = 1e-6     #: rad, a given final.flight_path_angle this close to the orbit's is the orbit's
 #: m, the least climb from the launch to the top layer: with layers closer than this the arcs' landings are lost
 #: in the radius's rounding (the replay of an arc no longer lands where the sweep's did)
 MIN_CLIMB_M = 100.0
@@ -207,8 +209,14 @@ class Mission:
     longitude: float = 53.0 * DEG       #: rad, launch site (planar: display only)
     azimuth: float = 90.0 * DEG         #: rad, launch azimuth from north (planar: display only)
     v0: float | None = None             #: m/s; None: R0 omega_E cos(latitude) (planar), at rest (rotating)
-    h_f: float = 250000.0               #: m, target circular-orbit altitude
-    gamma_f: float = 0.0                #: rad
+    h_f: float = 250000.0               #: m, the insertion altitude: the circular orbit's, or on the elliptic one
+    flight_path_angle: float | None = None  #: rad at insertion; None: 0 (circular), the orbit's, climbing (elliptic)
+    perigee_altitude: float | None = None   #: m, an elliptic target (with apogee_altitude); None: circular at h_f
+    apogee_altitude: float | None = None    #: m
+    semi_major_axis: float | None = None    #: m, the elliptic target by a and e instead (with eccentricity)
+    eccentricity: float | None = None       #: -
+    raan: float | None = None           #: rad, the target's right ascension of the ascending node; None: free
+    argument_of_perigee: float | None = None  #: rad; None: free
     inclination: float | None = None    #: rad, target orbit (rotating model); None: |latitude| (due east)
     orbit_pass: str = "ascending"       #: "ascending" (northbound) or "descending": the pass the launch joins
     R0: float = R0_EARTH_M              #: m
@@ -222,6 +230,39 @@ class Mission:
                                f"= {self.h0:g} m", self.h_f)
         if self.initial_speed <= 0:
             raise ProblemError("initial.speed", "> 0 (set it, or use a latitude below 90 deg)", self.initial_speed)
+        self._check_orbit()
+
+    def _check_orbit(self) -> None:
+        """The target orbit's keys together: one pair or none, an orbit above the surface, the insertion on it."""
+        by_alt = (self.perigee_altitude, self.apogee_altitude)
+        by_ae = (self.semi_major_axis, self.eccentricity)
+        keys = (("final.perigee_altitude", "final.apogee_altitude"), ("final.semi_major_axis", "final.eccentricity"))
+        for pair, names, other in ((by_alt, keys[0], keys[1]), (by_ae, keys[1], keys[0])):
+            given = [v is not None for v in pair]
+            if any(given) and not all(given):
+                missing = names[given.index(False)]
+                raise ProblemError(missing, f"given with {names[given.index(True)]} (or both auto)", None)
+        if all(v is not None for v in by_alt) and all(v is not None for v in by_ae):
+            raise ProblemError("final.semi_major_axis", "auto when final.perigee_altitude and "
+                               "final.apogee_altitude give the orbit", self.semi_major_axis)
+        if not self.elliptic:
+            return
+        if self.perigee_altitude is not None and self.apogee_altitude < self.perigee_altitude:
+            raise ProblemError("final.apogee_altitude", f"at least final.perigee_altitude = "
+                               f"{self.perigee_altitude:g} m", self.apogee_altitude)
+        r_p, r_a = self.orbit_radii
+        if self.semi_major_axis is not None and not r_p > self.R0:
+            raise ProblemError("final.eccentricity", f"an orbit with its perigee above the surface: below "
+                               f"{1.0 - self.R0 / self.semi_major_axis:.6g} for final.semi_major_axis = "
+                               f"{self.semi_major_axis:g} m", self.eccentricity)
+        r = self.R0 + self.h_f
+        if not r_p - ORBIT_MATCH_M <= r <= r_a + ORBIT_MATCH_M:
+            raise ProblemError("final.altitude", f"an insertion altitude on the target orbit, in "
+                               f"[{r_p - self.R0:.0f}, {r_a - self.R0:.0f}] m", self.h_f)
+        g = self.flight_path_angle
+        if g is not None and min(abs(g - self.orbit_gamma), abs(g + self.orbit_gamma)) > ORBIT_MATCH_RAD:
+            raise ProblemError("final.flight_path_angle", f"auto or +-{math.degrees(self.orbit_gamma):.6g} deg, the "
+                               f"target orbit's at final.altitude", math.degrees(g))
 
     @property
     def mu(self) -> float:
@@ -234,9 +275,61 @@ class Mission:
         return self.v0 if self.v0 is not None else self.R0 * self.omega_e * math.cos(self.latitude)
 
     @property
+    def elliptic(self) -> bool:
+        """True when the target orbit is given by its perigee and apogee or its a and e (else circular at h_f)."""
+        return self.perigee_altitude is not None or self.semi_major_axis is not None
+
+    @property
+    def orbit_radii(self) -> tuple[float, float]:
+        """(r_p, r_a) m of the target orbit."""
+        if self.perigee_altitude is not None:
+            return self.R0 + self.perigee_altitude, self.R0 + self.apogee_altitude
+        if self.semi_major_axis is not None:
+            a, e = self.semi_major_axis, self.eccentricity
+            return a * (1.0 - e), a * (1.0 + e)
+        r = self.R0 + self.h_f
+        return r, r
+
+    @property
+    def orbit_a(self) -> float:
+        """m, the target orbit's semi-major axis."""
+        if self.semi_major_axis is not None:
+            return self.semi_major_axis
+        r_p, r_a = self.orbit_radii
+        return 0.5 * (r_p + r_a)
+
+    @property
+    def orbit_e(self) -> float:
+        """-, the target orbit's eccentricity."""
+        if self.eccentricity is not None:
+            return self.eccentricity
+        r_p, r_a = self.orbit_radii
+        return (r_a - r_p) / (r_a + r_p)
+
+    @property
+    def orbit_gamma(self) -> float:
+        """rad >= 0, the flight-path angle of the target orbit at the insertion radius R0 + h_f."""
+        if not self.elliptic:
+            return 0.0
+        r, a, e = self.R0 + self.h_f, self.orbit_a, self.orbit_e
+        h = math.sqrt(self.mu * a * (1.0 - e * e))
+        v = math.sqrt(self.mu * (2.0 / r - 1.0 / a))
+        return math.acos(min(1.0, h / (r * v)))
+
+    @property
+    def gamma_f(self) -> float:
+        """rad, the target flight-path angle at insertion: final.flight_path_angle, or auto's (0 circular; the
+        orbit's, climbing, elliptic)."""
+        if self.flight_path_angle is not None:
+            return self.flight_path_angle
+        return self.orbit_gamma
+
+    @property
     def v_f(self) -> float:
-        """m/s, circular speed at h_f."""
-        return math.sqrt(self.mu / (self.R0 + self.h_f))
+        """m/s, the target's speed at h_f: circular, or the elliptic orbit's by vis-viva."""
+        if not self.elliptic:
+            return math.sqrt(self.mu / (self.R0 + self.h_f))
+        return math.sqrt(self.mu * (2.0 / (self.R0 + self.h_f) - 1.0 / self.orbit_a))
 
 
 @dataclass(frozen=True)
@@ -486,7 +579,12 @@ class Problem:
         veh = Vehicle(**{**d["vehicle"], "stages": st, "boosters": bo})
         aero = AeroTables(**{k: (np.asarray(v) if k != "source" else v) for k, v in d["aero"].items()})
         atm = AtmosphereTable(**{k: (np.asarray(v) if k != "source" else v) for k, v in d["atmosphere"].items()})
-        kw = {name: cls(**d[name]) for name, cls in _SECTIONS.items() if name != "vehicle" and name in d}
+        sections = dict(d)
+        if "mission" in d and "gamma_f" in d["mission"]:   # files written before the elliptic targets
+            mission = dict(d["mission"])
+            mission["flight_path_angle"] = mission.pop("gamma_f")
+            sections["mission"] = mission
+        kw = {name: cls(**sections[name]) for name, cls in _SECTIONS.items() if name != "vehicle" and name in d}
         return Problem(vehicle=veh, aero=aero, atmosphere=atm, source=d.get("source", ""), **kw)
 
 

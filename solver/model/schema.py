@@ -288,9 +288,27 @@ SPECS: tuple[Spec, ...] = (
        "along the initial flight path; planar auto: R0 omega_E cos(latitude); rotating model: relative to the "
        "ground, auto: at rest on the pad", lo_open=True, step=1.0, optional=AUTO),
     # [final]
-    _f("final.altitude", "mission", "h_f", "m", 0, 2000e3, "target altitude", "of the circular orbit; above the launch",
-       lo_open=True, step=1000.0),
-    _f("final.flight_path_angle", "mission", "gamma_f", "deg", -90, 90, "final flight-path angle", scale=DEG, step=0.1),
+    _f("final.altitude", "mission", "h_f", "m", 0, 2000e3, "target altitude",
+       "of the circular orbit, or the insertion altitude on an elliptic one; above the launch", lo_open=True,
+       step=1000.0),
+    _f("final.flight_path_angle", "mission", "flight_path_angle", "deg", -90, 90, "final flight-path angle",
+       "at insertion; auto: 0 on a circular orbit, the elliptic orbit's at final.altitude (climbing), whose sign "
+       "a given value may flip", scale=DEG, step=0.1, optional=AUTO),
+    _f("final.perigee_altitude", "mission", "perigee_altitude", "m", 0, 1e9, "perigee altitude",
+       "an elliptic target, with final.apogee_altitude; auto: circular at final.altitude, the insertion altitude",
+       lo_open=True, step=1000.0, optional=AUTO),
+    _f("final.apogee_altitude", "mission", "apogee_altitude", "m", 0, 1e9, "apogee altitude", lo_open=True,
+       step=1000.0, optional=AUTO),
+    _f("final.semi_major_axis", "mission", "semi_major_axis", "m", 1e3, 1e10, "semi-major axis a",
+       "an elliptic target by a and e (with final.eccentricity), instead of its perigee and apogee", step=1000.0,
+       optional=AUTO),
+    _f("final.eccentricity", "mission", "eccentricity", "-", 0, 1, "eccentricity e", hi_open=True, step=0.001,
+       optional=AUTO),
+    _f("final.raan", "mission", "raan", "deg", 0, 360, "right ascension of the ascending node",
+       "of the target orbit, from the inertial x axis (the launch meridian at lift-off, initial.launch_longitude "
+       "east of it); off: free", scale=DEG, hi_open=True, step=0.1, optional=OFF),
+    _f("final.argument_of_perigee", "mission", "argument_of_perigee", "deg", 0, 360, "argument of perigee",
+       "of the target orbit; off: free", scale=DEG, hi_open=True, step=0.1, optional=OFF),
     _f("final.inclination", "mission", "inclination", "deg", 0, 180, "orbit inclination",
        "rotating model: sets the launch azimuth; reachable directly in [|latitude|, 180 - |latitude|]; auto: the "
        "launch latitude (due east)", scale=DEG, step=0.5, optional=AUTO),

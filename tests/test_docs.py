@@ -126,9 +126,11 @@ def test_readme_gives_the_setup_and_test_commands_and_sections():
 
 
 def test_readme_exit_codes_are_the_command_lines():
-    """The table's codes are those explorer.cli returns for each status."""
+    """The listed codes are those explorer.cli returns for each status."""
     from explorer.cli import STATUS_EXIT
-    rows = dict(re.findall(r"^\| (\d+) \| `?([a-z_]+)`?", README.read_text(), flags=re.M))
+    text = README.read_text()
+    section = text[text.index("## Exit codes"):text.index("## Exposing the explorer")]
+    rows = dict(re.findall(r"(\d+) `([a-z_]+)`", section))
     for status in ("optimal", "unreachable", "tolerance_not_met", "infeasible", "undecided"):
         code = next((int(c) for c, s in rows.items() if s == status), None)
         assert code == STATUS_EXIT[status], (status, code)

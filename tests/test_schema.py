@@ -19,8 +19,10 @@ from solver.network.modes import MODES, choices
 
 SPECS = schema.all_specs(schema.DEFAULT_STAGES, schema.DEFAULT_BOOSTERS)   # the default vehicle's fields
 #: fields that cannot take any other value alone: a fairing's mass needs its jettison time; stage 1 has no coast
-#: before it (tests/test_vehicle_phases.py checks both errors)
-NOT_ALONE = {"vehicle.fairing_mass", "stage.1.coast_before"}
+#: before it; an elliptic orbit takes two keys and moves the flight-path angle (tests/test_vehicle_phases.py checks
+#: these errors)
+NOT_ALONE = {"vehicle.fairing_mass", "stage.1.coast_before", "final.perigee_altitude", "final.apogee_altitude",
+             "final.semi_major_axis", "final.eccentricity"}
 DATA = {"data.aero_axial": DEFAULT_AXIAL, "data.aero_normal_slope": DEFAULT_NORMAL_SLOPE,
         "data.atmosphere": DEFAULT_ATMOSPHERE}
 

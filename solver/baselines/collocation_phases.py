@@ -780,3 +780,66 @@ def delta3_phases() -> dict:
                 target=OrbitTarget(tg["a_m"], tg["e"], math.radians(tg["i_deg"]), math.radians(tg["raan_deg"]),
                                    math.radians(tg["argp_deg"])),
                 launch=Launch(math.radians(DELTA3_LATITUDE_DEG), 0.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# A Problem's inputs
+
+def _us1976_hook(problem):
+    """(rho, p)(h) of the problem's U.S. 1976 atmosphere as the planar collocation smooths it (casadi_tables), for
+    CasADi expressions and floats alike; rho scaled by data.density_scale."""
+    from .collocation import casadi_tables
+    tabs, _ = casadi_tables(problem)
+    f_lrho, f_lp = tabs["log_rho"], tabs["log_p"]
+    scale = problem.data.density_scale
+
+    def model(h):
+        import casadi as ca
+        if isinstance(h, (ca.MX, ca.SX)):
+            return ca.exp(f_lrho(h)) * scale, ca.exp(f_lp(h))
+        h = np.asarray(h, float)
+        rho = np.exp(np.array(f_lrho(h.ravel())).reshape(h.shape)) * scale
+        return rho, np.exp(np.array(f_lp(h.ravel())).reshape(h.shape))
+    return model
+
+
+def problem_inputs(problem) -> dict:
+    """solve_phases' inputs of a Problem: the vehicle's phase table, the Earth's constants, the target orbit
+    (a, e, i, RAAN and argument of perigee when given; the insertion anywhere on it), the pad at
+    initial.launch_longitude on the inertial x axis's meridian at lift-off (t = initial.time), and a drag-only
+    aerodynamic model. ProblemError for a problem it cannot take, naming the field."""
+    from ..model.problem import ProblemError
+    mi, v = problem.mission, problem.vehicle
+    if problem.model.dynamics != "rotating":
+        raise ProblemError("model.dynamics", "'rotating' for the multi-phase collocation (3-D over the rotating "
+                           "Earth)", problem.model.dynamics)
+    if mi.t0 != 0.0 or mi.h0 < 0.0:
+        raise ProblemError("initial.time", "0 s for the multi-phase collocation (its phases start at lift-off)",
+                           mi.t0)
+    cl, cd = np.asarray(problem.aero.cl), np.asarray(problem.aero.cd)
+    if np.any(cl != 0.0) or np.ptp(cd) != 0.0:
+        raise ProblemError("aero.model", "'drag_only' for the multi-phase collocation (it has no lift)", "tables")
+    atm = getattr(problem, "atmosphere_model", None)
+    if atm is not None and getattr(atm, "model", "us1976") == "exponential":
+        atmosphere = Atmosphere(atm.density0 * problem.data.density_scale, atm.scale_height)
+    else:
+        atmosphere = Atmosphere(model=_us1976_hook(problem))
+    if mi.elliptic:
+        a, e = mi.orbit_a, mi.orbit_e
+    else:
+        a, e = mi.R0 + mi.h_f, 0.0
+    from ..model.rotating import target_inclination
+    target = OrbitTarget(a, e, target_inclination(mi), mi.raan, mi.argument_of_perigee if e > 0 else None)
+    return dict(phases=burn_phases(v), liftoff_mass=v.liftoff_mass, payload=v.upper_mass,
+                final_dry_mass=v.stages[-1].inert_mass,
+                earth=Earth(mi.mu, mi.R0, mi.omega_e), atmosphere=atmosphere,
+                drag=DragModel(float(cd.flat[0]), v.reference_area), target=target,
+                launch=Launch(mi.latitude, mi.longitude, mi.h0))
+
+
+def solve_problem(problem, **options) -> PhaseResult:
+    """solve_phases on problem_inputs(problem), with the problem's objective (options.objective: min_time and
+    max_final_mass are the same here, the cutoff being free) unless `objective` is given."""
+    objective = options.pop("objective", None) or problem.options.objective
+    return solve_phases(**problem_inputs(problem), objective="max_payload" if objective == "max_payload"
+                        else "max_final_mass", **options)

@@ -219,6 +219,7 @@ class Mission:
     argument_of_perigee: float | None = None  #: rad; None: free
     inclination: float | None = None    #: rad, target orbit (rotating model); None: |latitude| (due east)
     orbit_pass: str = "ascending"       #: "ascending" (northbound) or "descending": the pass the launch joins
+    insertion: str = "altitude"         #: "altitude": at h_f; "free": anywhere on the target orbit
     R0: float = R0_EARTH_M              #: m
     g0: float = G0_M_S2                 #: m/s^2
     omega_e: float = OMEGA_EARTH_RAD_S  #: rad/s
@@ -256,6 +257,8 @@ class Mission:
                                f"{1.0 - self.R0 / self.semi_major_axis:.6g} for final.semi_major_axis = "
                                f"{self.semi_major_axis:g} m", self.eccentricity)
         r = self.R0 + self.h_f
+        if self.insertion == "free":
+            return
         if not r_p - ORBIT_MATCH_M <= r <= r_a + ORBIT_MATCH_M:
             raise ProblemError("final.altitude", f"an insertion altitude on the target orbit, in "
                                f"[{r_p - self.R0:.0f}, {r_a - self.R0:.0f}] m", self.h_f)
@@ -440,6 +443,7 @@ class Options:
     gamma_tolerance: float | None = DEFAULT_GAMMA_TOLERANCE_RAD  #: rad; None: no terminal filter on gamma
     resimulate: bool = True             #: re-simulate the result with solve_ivp
     paper_cost: str = "absolute"        #: eq 26 as |V_f - V|, |gamma_f - gamma|; "signed" as printed; "chord": test cost
+    objective: str = "min_time"         #: "min_time" (= "max_final_mass" here), or "max_payload"
 
     def __post_init__(self):
         validate(self, "options")

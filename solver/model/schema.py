@@ -230,6 +230,8 @@ CONTROL_SETS = ("absolute", "program_offset")
 PAPER_COSTS = ("absolute", "signed", "chord")
 DYNAMICS = ("planar", "rotating")
 PASSES = ("ascending", "descending")
+INSERTIONS = ("altitude", "free")
+OBJECTIVES = ("min_time", "max_final_mass", "max_payload")
 MIN_TOLERANCE = 1e-9     # the smallest terminal tolerance (a fraction of V_f; deg)
 
 #: Every field, in the order the GUI and --help show them.
@@ -312,6 +314,9 @@ SPECS: tuple[Spec, ...] = (
     _f("final.inclination", "mission", "inclination", "deg", 0, 180, "orbit inclination",
        "rotating model: sets the launch azimuth; reachable directly in [|latitude|, 180 - |latitude|]; auto: the "
        "launch latitude (due east)", scale=DEG, step=0.5, optional=AUTO),
+    _c("final.insertion", "mission", "insertion", INSERTIONS, "insertion point",
+       "altitude: at final.altitude (the network's top layer); free: anywhere on the target orbit (the multi-phase "
+       "collocation)"),
     _c("final.pass", "mission", "orbit_pass", PASSES, "orbit pass",
        "rotating model: launch into the orbit's ascending (northbound) or descending (southbound) pass"),
     # [constants]
@@ -403,6 +408,10 @@ SPECS: tuple[Spec, ...] = (
        "|gamma - gamma_f| at the goal; 0 or off: no filter", scale=DEG, step=0.05, slider=True,
        optional=OFF, zero_is_none=True),
     _b("options.resimulate", "options", "resimulate", "re-simulate", "re-fly the result with solve_ivp"),
+    _c("options.objective", "options", "objective", OBJECTIVES, "objective",
+       "min_time: reach the target soonest, which with the last stage burning at constant flow to a free cutoff "
+       "is max_final_mass (the network's label cost); max_payload: the largest upper mass that reaches the target "
+       "(the multi-phase collocation)"),
     _c("options.paper_cost", "options", "paper_cost", PAPER_COSTS, "paper cost",
        "paper mode: eq 26 with |errors|, as printed (signed), or the chord-length test cost"),
     # [data]

@@ -8,7 +8,6 @@ import time
 import numpy as np
 
 from ..model.problem import Problem
-from ..model.schema import ProblemError
 from ..model.simulate import resimulate
 from ..model.trajectory import build_trajectory, terminal_figures
 from .envelope import envelope
@@ -114,17 +113,6 @@ def _refine(model, states, mi, opt):
     return out if within_tolerance(ev, eg, opt.speed_tolerance, opt.gamma_tolerance)[0] else None
 
 
-def check_network_target(problem: Problem) -> None:
-    """ProblemError for a target the network does not fly to: it meets the insertion altitude, speed and flight-path
-    angle (and, over the rotating Earth, the inclination), not the orbit's orientation in its plane or in space."""
-    mi = problem.mission
-    for key, value in (("final.raan", mi.raan), ("final.argument_of_perigee", mi.argument_of_perigee)):
-        if value is not None:
-            raise ProblemError(key, "off for the network, which targets the insertion altitude, speed, flight-path "
-                               "angle and inclination (solver.baselines.collocation_phases takes it)",
-                               math.degrees(value))
-
-
 def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True, polish: bool = True) -> Solution:
     """Solve the layered network of `problem` and re-simulate the result.
 
@@ -136,7 +124,6 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
     path's margin polish pending (summary polish {"status": "pending"}): polish_solution does it later.
     """
     t0 = time.perf_counter()
-    check_network_target(problem)
     model = make_model(problem)
     n = model.n_layers
     sw = run_sweep(model, n, on_layer, cancel)

@@ -1,6 +1,8 @@
 """The registry of arc models. Adding a mode is one module (an ArcModel) and one line here."""
 from __future__ import annotations
 
+import math
+
 from ...model.problem import Problem
 from ...model.schema import ProblemError, Spec
 from .base import ArcModel
@@ -29,7 +31,9 @@ def variant(cls: type[ArcModel], dynamics: str) -> type[ArcModel]:
 
 def mode_of(problem: Problem) -> type[ArcModel]:
     """The arc model a problem selects: its mode's, for its model.dynamics. A mode without arcs for those dynamics
-    (a rotating-Earth problem in the paper mode) is a ProblemError, found before anything is built or estimated."""
+    (a rotating-Earth problem in the paper mode), or a target no mode flies to, is a ProblemError, found before
+    anything is built or estimated."""
+    check_network_target(problem)
     cls = variant(mode_class(problem.options.mode), problem.model.dynamics)
     if problem.model.dynamics not in cls.dynamics:
         raise ProblemError("model.dynamics", " or ".join(map(repr, cls.dynamics)), problem.model.dynamics,
@@ -38,9 +42,26 @@ def mode_of(problem: Problem) -> type[ArcModel]:
     return cls
 
 
+def check_network_target(problem: Problem) -> None:
+    """ProblemError for a target the network does not fly to: it meets the insertion altitude, speed and flight-path
+    angle (and, over the rotating Earth, the inclination), not the orbit's orientation in its plane or in space."""
+    mi = problem.mission
+    if mi.insertion != "altitude":
+        raise ProblemError("final.insertion", "'altitude' for the network, whose top layer is final.altitude "
+                           "(solver.baselines.collocation_phases takes 'free')", mi.insertion)
+    if problem.options.objective == "max_payload":
+        raise ProblemError("options.objective", "'min_time' or 'max_final_mass' for the network "
+                           "(solver.baselines.collocation_phases takes 'max_payload')", problem.options.objective)
+    for key, value in (("final.raan", mi.raan), ("final.argument_of_perigee", mi.argument_of_perigee)):
+        if value is not None:
+            raise ProblemError(key, "off for the network, which targets the insertion altitude, speed, flight-path "
+                               "angle and inclination (solver.baselines.collocation_phases takes it)",
+                               math.degrees(value))
+
+
 def choices(spec: Spec) -> tuple:
     """A schema field's allowed values, with a registry's names filled in."""
     return tuple(MODES) if spec.registry == "modes" else spec.choices
 
 
-__all__ = ["ArcModel", "MODES", "VARIANTS", "choices", "mode_class", "mode_of", "variant"]
+__all__ = ["ArcModel", "MODES", "VARIANTS", "check_network_target", "choices", "mode_class", "mode_of", "variant"]

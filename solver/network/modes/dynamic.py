@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ...model.constants import MAX_ARC_STEPS
+from ...model.constants import G0_M_S2, MAX_ARC_STEPS
 from ...model.params import P_HOLD_END, P_M_BURNOUT2, P_T1, P_T2
 from ...model.physics import fast_atmosphere
 from ...model.problem import Problem
@@ -301,7 +301,7 @@ class DynamicModel(ArcModel):
         s1, s2 = v.stages
         t, m, V = cand[:, S_T], cand[:, S_M], cand[:, S_V]
         m_bo2 = self.P[P_M_BURNOUT2]
-        c1, c2 = s1.vacuum_isp * mi.g0, s2.vacuum_isp * mi.g0
+        c1, c2 = s1.vacuum_isp * G0_M_S2, s2.vacuum_isp * G0_M_S2   # the exhaust speeds T_vac / mdot
         t1 = self.P[P_T1]
         left1 = np.clip(s1.mass_flow * (t1 - t), 0.0, None)
         m2 = np.where(t < t1, m - left1 - s1.inert_mass, m)

@@ -23,14 +23,16 @@ EXPANDED = ("options", "weights")              # open at start (with the active 
 TABLE_TITLES = {"options": "Mode and options", "weights": "Weights (shown normalised to sum 1)",
                 "alpha_program": "Alpha program (eq 9)", "constraints": "Constraints", "initial": "Initial conditions",
                 "final": "Target orbit", "constants": "Earth constants", "vehicle": "Vehicle", STAGE: "Stages",
-                "data": "Data files and dispersion factors", "model": "Dynamics model"}
+                "data": "Data files and dispersion factors", "model": "Dynamics model", "atmosphere": "Atmosphere model",
+                "aero": "Aerodynamics model"}
 #: The Earth model and the orbit plane: a folder of their own at the top (open), out of their tables' folders.
 ORBIT_KEYS = ("model.dynamics", "final.inclination", "final.pass", "model.j2")
 ORBIT_TITLE = "Earth model and orbit plane"
 #: Fields shown as a slider although their schema spec is a number box (often moved, narrow range).
 SLIDER_KEYS = ("final.inclination",)
 #: Tables a vehicle file brings with it when picked in the dropdown (the rest are the user's settings).
-VEHICLE_TABLES = ("vehicle", STAGE, "initial", "final", "constants", "constraints", "alpha_program", "data", "model")
+VEHICLE_TABLES = ("vehicle", STAGE, "initial", "final", "constants", "constraints", "alpha_program", "data", "model",
+                  "atmosphere", "aero")
 
 
 def vehicle_choices(extra: Path | None = None) -> dict[str, Path]:

@@ -48,7 +48,7 @@ class Setup:
         self.problem = problem
         _, self.tab = pack(problem)          # only the table arrays
         self.R0 = mi.R0
-        self.mu = mi.g0 * mi.R0 ** 2
+        self.mu = mi.mu
         self.S = math.pi * v.reference_diameter ** 2 / 4.0
         s1, s2 = v.stages
         self.tvac = (s1.vacuum_thrust, s2.vacuum_thrust)

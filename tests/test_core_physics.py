@@ -117,7 +117,7 @@ US1976_BETWEEN = {
     800: (1.136e-14, 1.7036e-8),
     900: (5.759e-15, 1.0873e-8),
 }
-WITHIN_5_PERCENT_NOW = (95, 350, 450)   # the mid-points where log-interpolating the 12-row table is within 5 %
+WITHIN_5_PERCENT_NOW = (95, 350, 450)   # mid-points where even log-linear interpolation of the rows is within 5 %
 
 
 def _between_errors(tab, altitudes):
@@ -136,11 +136,9 @@ def test_density_between_rows_where_the_table_is_dense_enough(packed):
     assert not _between_errors(tab, WITHIN_5_PERCENT_NOW)
 
 
-@pytest.mark.xfail(strict=True, reason="log-interpolating the 19 rows of assets/atmosphere/us1976_above_86km.csv is "
-                   "within 5 % of the 1976 standard at every altitude checked but 140 km, where density is +7.4 % off "
-                   "(130-150 km is the widest gap for the curvature of log rho there). Fix: a 1976 row at 140 km, or "
-                   "a cubic (PCHIP) interpolation of log rho and log p between the rows")
 def test_density_and_pressure_between_rows_within_5_percent(packed):
+    """The monotone cubic in log rho and log p between the 19 rows (docs/MODEL.md section 5): within 1 % at
+    every altitude checked; log-linear interpolation was 7.4 % high at 140 km."""
     _, _, tab = packed
     bad = _between_errors(tab, sorted(US1976_BETWEEN))
     assert not bad, "; ".join(bad)

@@ -14,8 +14,9 @@ control depends on the pitch-rate limit (problem.constraints.pitch_rate_max):
   collocation points. The optimum is re-flown with PiecewiseAttitude(knots, theta), the same attitude.
 - no limit (None): alpha is constant on each interval (theta jumps at the interval ends), re-flown with
   PiecewiseAlpha(knots, alpha, saturated=False).
-The atmosphere and aero tables are smooth CasADi B-spline interpolants sampled from solver.physics (U.S. 1976
-closed form below 86 km, the table above) and from problem.aero; the re-flight uses the exact model.
+The atmosphere and aero tables are smooth CasADi B-spline interpolants sampled from solver.physics (the problem's
+atmosphere model: U.S. 1976 or exponential) and from problem.aero (tables or drag only); the re-flight uses the
+exact model.
 """
 from __future__ import annotations
 
@@ -108,7 +109,8 @@ def casadi_tables(problem: Problem, aero_interp: str = AERO_SMOOTH):
 
     P, tab = pack(problem)
     h = np.arange(ATM_H_MIN_M, ATM_H_MAX_M + ATM_DH_M, ATM_DH_M)
-    # below 0 m: the first layer's formula, as solver.physics does; rho scaled by data.density_scale (P)
+    # sampled from physics.atmosphere, below 0 m too (U.S. 1976: the first layer's formula; exponential: its
+    # table from -5 km); rho scaled by data.density_scale (P)
     rho, p, a, _ = atmosphere_v(h, tab, P)
     f_lrho = ca.interpolant("log_rho", "bspline", [h], np.log(rho))
     f_lp = ca.interpolant("log_p", "bspline", [h], np.log(p))

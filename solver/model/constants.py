@@ -14,6 +14,7 @@ GAMMA_AIR = 1.4                 # ratio of specific heats
 P_SEA_LEVEL_PA = 101325.0       # Pa
 T_SEA_LEVEL_K = 288.15          # K
 R_EARTH_GEOPOT_M = 6356766.0    # m, radius used for geopotential altitude in US 1976
+US1976_LAYERS_TOP_M = 86000.0   # m geometric (84.852 km geopotential), the top of its seven closed-form layers
 
 # One Numba policy for every kernel: cached, released GIL, no fastmath.
 jitcache.install()   # before any kernel is defined: the solver's kernels cache in a folder keyed by its source

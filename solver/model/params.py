@@ -10,8 +10,8 @@ from .problem import Problem
 
 # Indices into the packed parameter vector P.
 P_R0 = 0          # m, Earth radius
-P_MU = 1          # m^3/s^2, g0 R0^2
-P_G0 = 2          # m/s^2
+P_MU = 1          # m^3/s^2, Mission.mu: constants.mu, or g0 R0^2
+P_G0 = 2          # m/s^2, surface gravity mu / R0^2 (not the Isp's standard gravity)
 P_S = 3           # m^2, reference area
 P_T1 = 4          # s, stage-1 burnout (absolute time)
 P_T2 = 5          # s, stage-2 burnout (absolute time)
@@ -61,11 +61,11 @@ FAST_ATM_TOP_M = 1_000_000.0  # m
 
 
 class Tables(NamedTuple):
-    """Atmosphere above 86 km and aero tables, as contiguous float64 arrays."""
-    atm_h: np.ndarray
-    atm_t: np.ndarray
-    atm_logp: np.ndarray
-    atm_logrho: np.ndarray
+    """Atmosphere and aero tables, as contiguous float64 arrays (physics.atmosphere, physics.aero_coeffs)."""
+    atm_h: np.ndarray       #: (n,) m, the atmosphere rows' altitudes, from where the closed-form layers end
+    atm_t: np.ndarray       #: (n,) K
+    atm_logp: np.ndarray    #: (n, 2) log p and its slope d log p / dh (1/m), the cubic between rows
+    atm_logrho: np.ndarray  #: (n, 2) log rho and its slope
     aero_alpha: np.ndarray
     aero_mach: np.ndarray
     aero_cl: np.ndarray
@@ -78,7 +78,7 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
     P = np.zeros(N_PARAMS)
     P[P_R0] = mi.R0
     P[P_MU] = mi.mu
-    P[P_G0] = mi.g0
+    P[P_G0] = mi.surface_gravity
     P[P_S] = v.reference_area
     P[P_T1] = mi.t0 + v.t1
     P[P_T2] = mi.t0 + v.t2
@@ -116,6 +116,6 @@ def pack(problem: Problem) -> tuple[np.ndarray, Tables]:
         P[P_LPN_X:P_LPN_Z + 1] = rotating.launch_plane_normal(mi.latitude, mi.longitude, az_rel)
     a, at = problem.atmosphere, problem.aero
     f = lambda x: np.ascontiguousarray(x, dtype=np.float64)
-    tables = Tables(f(a.altitude), f(a.temperature), f(np.log(a.pressure)), f(np.log(a.density)),
+    tables = Tables(f(a.altitude), f(a.temperature), f(a.log_pressure), f(a.log_density),
                     f(at.alpha), f(at.mach), f(at.cl), f(at.cd))
     return P, tables

@@ -3,7 +3,8 @@
 Scalar `@njit` functions take the packed parameter vector P and the table arrays (see params.py).
 The `*_v` functions are vectorised versions for analysis.
 
-`atmosphere` is the standard atmosphere; the dynamics use rho * P[P_RHO_SCALE] (data.density_scale), applied
+`atmosphere` is the problem's atmosphere model (U.S. 1976 or exponential: both are a table, see atmosphere.py);
+the dynamics use rho * P[P_RHO_SCALE] (data.density_scale), applied
 where they read it: `eom`, `atmosphere_fast` (so every user of the fast table gets it), `atmosphere_v` with P,
 and the callers of `atmosphere` in simulate, program, the paper mode and the baselines.
 """
@@ -40,13 +41,27 @@ def _layer_bases():
 
 
 _TB, _PB = _layer_bases()
-H_LOWER_TOP_M = 86000.0   # m geometric, where the table takes over
+
+
+@njit(**NUMBA_OPTS)
+def _log_cubic(k, w, dh, y):
+    """The cubic Hermite interpolant of y[:, 0] with slopes y[:, 1] at fraction w of segment k (length dh)."""
+    w2 = w * w
+    u = 1.0 - w
+    u2 = u * u
+    return ((1.0 + 2.0 * w) * u2 * y[k, 0] + w * u2 * dh * y[k, 1]
+            + w2 * (3.0 - 2.0 * w) * y[k + 1, 0] - w2 * u * dh * y[k + 1, 1])
 
 
 @njit(**NUMBA_OPTS)
 def atmosphere(h, atm_h, atm_t, atm_logp, atm_logrho):
-    """(rho kg/m^3, p Pa, a m/s, T K) at geometric altitude h (m), unscaled: multiply rho by P[P_RHO_SCALE]."""
-    if h < H_LOWER_TOP_M:
+    """(rho kg/m^3, p Pa, a m/s, T K) at geometric altitude h (m), unscaled: multiply rho by P[P_RHO_SCALE].
+
+    Below the table's first row the U.S. 1976 closed-form layers (the packaged table starts at their top, 86 km;
+    the exponential model's below the launch); from it up log p and log rho are the cubic of the (n, 2) arrays
+    atm_logp, atm_logrho (value, slope per metre: AtmosphereTable.log_pressure), continued along the last row's
+    slope above the table, and T is linear between rows, held above."""
+    if h < atm_h[0]:
         hg = R_EARTH_GEOPOT_M * h / (R_EARTH_GEOPOT_M + h)
         k = 0
         while k < 6 and hg >= _HB[k + 1]:
@@ -64,20 +79,21 @@ def atmosphere(h, atm_h, atm_t, atm_logp, atm_logrho):
         a = math.sqrt(GAMMA_AIR * R_AIR_J_KG_K * temp)
         return rho, p, a, temp
     n = atm_h.shape[0]
-    k = 0
     if h >= atm_h[n - 1]:
-        k = n - 2
+        up = h - atm_h[n - 1]
+        p = math.exp(atm_logp[n - 1, 0] + up * atm_logp[n - 1, 1])
+        rho = math.exp(atm_logrho[n - 1, 0] + up * atm_logrho[n - 1, 1])
+        temp = atm_t[n - 1]
     else:
         k = np.searchsorted(atm_h, h, side="right") - 1
-        if k < 0:
-            k = 0
-    w = (h - atm_h[k]) / (atm_h[k + 1] - atm_h[k])
-    p = math.exp(atm_logp[k] + w * (atm_logp[k + 1] - atm_logp[k]))
-    rho = math.exp(atm_logrho[k] + w * (atm_logrho[k + 1] - atm_logrho[k]))
-    if w > 1.0:
-        w = 1.0
-    temp = atm_t[k] + w * (atm_t[k + 1] - atm_t[k])
-    # docs/MODEL.md: above 86 km the speed of sound keeps its 86 km value.
+        if k > n - 2:   # h is NaN: stay inside the arrays
+            k = n - 2
+        dh = atm_h[k + 1] - atm_h[k]
+        w = (h - atm_h[k]) / dh
+        p = math.exp(_log_cubic(k, w, dh, atm_logp))
+        rho = math.exp(_log_cubic(k, w, dh, atm_logrho))
+        temp = atm_t[k] + w * (atm_t[k + 1] - atm_t[k])
+    # docs/MODEL.md: above 86 km the speed of sound keeps its 86 km value (the exponential model's is constant).
     a = math.sqrt(GAMMA_AIR * R_AIR_J_KG_K * atm_t[0])
     return rho, p, a, temp
 

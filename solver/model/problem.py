@@ -9,14 +9,17 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from . import rotating, schema
+from .aero import drag_only_grid
+from .atmosphere import exponential_rows, log_interpolant
 from .constants import (DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, DEG, G0_M_S2, OMEGA_EARTH_RAD_S,
-                        R0_EARTH_M)
+                        R0_EARTH_M, US1976_LAYERS_TOP_M)
 from .files import FileError, check_column, parse_toml, read_csv, read_text, toml_line, where
 from .resources import DATA_FOLDERS, DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
 from .schema import STAGE, Described, ProblemError, UnknownKey, validate
@@ -59,6 +62,7 @@ class Vehicle:
     reference_diameter: float   #: m
     upper_mass: float           #: kg carried to orbit (payload, margin, fairing)
     stages: tuple[Stage, ...]
+    reference_area_override: float | None = None  #: m^2, the reference area S; None: pi d^2 / 4
 
     def __post_init__(self):
         validate(self, "vehicle")
@@ -69,7 +73,9 @@ class Vehicle:
 
     @property
     def reference_area(self) -> float:
-        """m^2."""
+        """m^2, S: vehicle.reference_area, or pi d^2 / 4 from the reference diameter."""
+        if self.reference_area_override is not None:
+            return self.reference_area_override
         return math.pi * (0.5 * self.reference_diameter) ** 2
 
     @property
@@ -90,7 +96,8 @@ class Vehicle:
 
 @dataclass(frozen=True, eq=False)
 class AeroTables:
-    """C_L and C_D on an (alpha, Mach) grid; alpha in rad, ascending; C_L increasing in alpha."""
+    """C_L and C_D on an (alpha, Mach) grid; alpha in rad, ascending; C_L increasing in alpha, or 0 everywhere
+    (aero.model "drag_only")."""
     alpha: np.ndarray           #: rad, shape (na,)
     mach: np.ndarray            #: -, shape (nm,)
     cl: np.ndarray              #: shape (na, nm)
@@ -106,14 +113,21 @@ class AeroTables:
             arr = np.asarray(arr, float)
             if arr.shape != (a.size, m.size) or not np.all(np.isfinite(arr)):
                 raise ProblemError(nm_, f"a finite array of shape {(a.size, m.size)}", arr.shape)
-        if np.any(np.diff(np.asarray(self.cl), axis=0) <= 0):
-            raise ProblemError("aero.cl", "strictly increasing in alpha at every Mach (for the C_L -> alpha inversion)",
-                               "a non-monotone table")
+        if self.lifting and np.any(np.diff(np.asarray(self.cl), axis=0) <= 0):
+            raise ProblemError("aero.cl", "strictly increasing in alpha at every Mach (for the C_L -> alpha inversion), "
+                               "or 0 everywhere (no lift)", "a non-monotone table")
+
+    @property
+    def lifting(self) -> bool:
+        """False for a table without lift (C_L = 0 everywhere), which no C_L can be inverted in."""
+        return bool(np.any(np.asarray(self.cl) != 0.0))
 
 
 @dataclass(frozen=True, eq=False)
 class AtmosphereTable:
-    """U.S. 1976 rows above 86 km (geometric altitude), log-interpolated."""
+    """Rows of the atmosphere by geometric altitude, from where it replaces the U.S. 1976 closed-form layers: the
+    1976 standard's from 86 km, or the exponential model's from below the launch (atmosphere.model). Log p and
+    log rho are interpolated by a monotone cubic (PCHIP) between them, T linearly (physics.atmosphere)."""
     altitude: np.ndarray        #: m
     temperature: np.ndarray     #: K
     pressure: np.ndarray        #: Pa
@@ -128,6 +142,16 @@ class AtmosphereTable:
             v = np.asarray(getattr(self, nm_), float)
             if v.shape != h.shape or not np.all(np.isfinite(v)) or np.any(v <= 0):
                 raise ProblemError(f"atmosphere.{nm_}", f"positive finite values, shape {h.shape}", v.tolist()[:5])
+
+    @cached_property
+    def log_pressure(self) -> np.ndarray:
+        """(n, 2): log p and its cubic's slope d log p / dh (1/m) at each row (atmosphere.log_interpolant)."""
+        return log_interpolant(self.altitude, self.pressure)
+
+    @cached_property
+    def log_density(self) -> np.ndarray:
+        """(n, 2): log rho and its cubic's slope d log rho / dh (1/m) at each row."""
+        return log_interpolant(self.altitude, self.density)
 
 
 @dataclass(frozen=True)
@@ -146,7 +170,8 @@ class Mission:
     inclination: float | None = None    #: rad, target orbit (rotating model); None: |latitude| (due east)
     orbit_pass: str = "ascending"       #: "ascending" (northbound) or "descending": the pass the launch joins
     R0: float = R0_EARTH_M              #: m
-    g0: float = G0_M_S2                 #: m/s^2
+    g0: float = G0_M_S2                 #: m/s^2, surface gravity: mu = g0 R0^2 (unless mu_override)
+    mu_override: float | None = None    #: m^3/s^2, the gravitational parameter; None: g0 R0^2
     omega_e: float = OMEGA_EARTH_RAD_S  #: rad/s
 
     def __post_init__(self):
@@ -156,11 +181,22 @@ class Mission:
                                f"= {self.h0:g} m", self.h_f)
         if self.initial_speed <= 0:
             raise ProblemError("initial.speed", "> 0 (set it, or use a latitude below 90 deg)", self.initial_speed)
+        if self.mu_override is not None:   # the surface gravities constants.g0 may give, whatever R0
+            g = schema.spec("constants.g0")
+            r2 = self.R0 ** 2
+            if not g.lo * r2 <= self.mu_override <= g.hi * r2:
+                raise ProblemError("constants.mu", f"in [{g.lo * r2:g}, {g.hi * r2:g}] m^3/s^2 (a surface gravity "
+                                   f"mu / R0^2 in [{g.lo:g}, {g.hi:g}] m/s^2 at R0 = {self.R0:.0f} m)", self.mu_override)
 
     @property
     def mu(self) -> float:
-        """m^3/s^2, mu = g0 R0^2."""
-        return self.g0 * self.R0 ** 2
+        """m^3/s^2, the gravitational parameter: constants.mu, or g0 R0^2."""
+        return self.mu_override if self.mu_override is not None else self.g0 * self.R0 ** 2
+
+    @property
+    def surface_gravity(self) -> float:
+        """m/s^2, mu / R0^2: g0, or what constants.mu makes it (not the Isp's standard gravity, constants.G0_M_S2)."""
+        return self.mu / self.R0 ** 2
 
     @property
     def initial_speed(self) -> float:
@@ -175,12 +211,25 @@ class Mission:
 
 @dataclass(frozen=True)
 class ModelOptions:
-    """Which equations of motion fly the vehicle ([model])."""
+    """Which equations of motion fly the vehicle ([model]), through which air ([atmosphere]) and with which
+    aerodynamics ([aero])."""
     dynamics: str = "planar"            #: "planar" (2-DOF, eqs 1-5) or "rotating" (3-DOF over the rotating Earth)
     j2: bool = False                    #: rotating model: J2 in the gravity (ignored by the planar model)
+    atmosphere: str = "us1976"          #: "us1976" or "exponential"
+    density0: float = 1.225             #: kg/m^3, the exponential model's rho at h = 0
+    scale_height: float = 7200.0        #: m, the exponential model's H
+    aero: str = "tables"                #: "tables" (data.aero_*) or "drag_only"
+    drag_coefficient: float = 0.5       #: -, the drag-only model's C_D
 
     def __post_init__(self):
         validate(self, "model")
+
+    @property
+    def table_key(self) -> tuple:
+        """What the aero and atmosphere tables depend on here (with DataFiles.table_key): equal keys, same tables."""
+        atm = (self.atmosphere, self.density0, self.scale_height) if self.atmosphere == "exponential" else ("us1976",)
+        aero = (self.aero, self.drag_coefficient) if self.aero == "drag_only" else ("tables",)
+        return atm + aero
 
 
 @dataclass(frozen=True)
@@ -364,7 +413,8 @@ class Problem:
 
     def replace(self, **sections: Any) -> "Problem":
         """A copy with whole sections replaced, or updated from dicts of SI values: replace(grid={"m": 100}).
-        A `data` change that the tables depend on (a path, aero_axial_scale) reads them again."""
+        A `data` or `model` change that the tables depend on (a path, aero_axial_scale, the atmosphere or aero
+        model) builds them again."""
         kw = {}
         for name, value in sections.items():
             if name not in _SECTIONS:
@@ -377,9 +427,9 @@ class Problem:
                         raise UnknownKey(f"{name}.{k}", [f"{name}.{v}" for v in valid])
                 value = dataclasses.replace(cur, **value)
             kw[name] = value
-        data = kw.get("data")
-        if data is not None and data.table_key != self.data.table_key:
-            kw["aero"], kw["atmosphere"] = load_tables(data)
+        data, model = kw.get("data", self.data), kw.get("model", self.model)
+        if tables_key(data, model) != tables_key(self.data, self.model):
+            kw["aero"], kw["atmosphere"] = load_tables(data, model)
         return dataclasses.replace(self, **kw)
 
     def to_dict(self) -> dict:
@@ -463,7 +513,7 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
 
     An unknown key is an error naming the closest known key; every value is checked against its spec.
     The weights are scaled to sum 1. Data paths are resolved against `relative_to` (the vehicle file's
-    folder), and the tables are read again only when a path or data.aero_axial_scale changed. data_dirs
+    folder), and the tables are built again only when what they depend on changed (tables_key). data_dirs
     (the explorer's): a data path given in `values` must be a packaged table or a CSV in one of these folders
     (check_data_path); None: any file.
     """
@@ -501,10 +551,11 @@ def build_problem(values: Mapping[str, Any], base: Problem | None = None, *, sou
     vehicle = Vehicle(stages=tuple(Stage(**stages[n]) for n in sorted(stages)), **kw.pop("vehicle"))
     data = DataFiles(**kw.pop("data"))
     sections = {name: _SECTIONS[name](**v) for name, v in kw.items()}
-    if base is not None and data.table_key == base.data.table_key:
+    model = sections["model"]
+    if base is not None and tables_key(data, model) == tables_key(base.data, base.model):
         aero, atm = base.aero, base.atmosphere
     else:
-        aero, atm = load_tables(data)
+        aero, atm = load_tables(data, model)
     src = source if source is not None else (base.source if base is not None else "")
     return Problem(vehicle=vehicle, aero=aero, atmosphere=atm, data=data, source=src, **sections)
 
@@ -556,20 +607,52 @@ def build_aero(axial_csv: Path, normal_csv: Path, span: float = AERO_ALPHA_SPAN,
 
 
 def load_atmosphere(csv: Path) -> AtmosphereTable:
+    """The U.S. 1976 model's rows above the closed-form layers, which the table replaces from its first row up."""
     d, lines = read_csv(csv, 4, ATMOSPHERE_COLUMNS)
     check_column(csv, d, lines, 0, "increasing", ATMOSPHERE_COLUMNS)
     for col in (1, 2, 3):   # T, p and rho: their logarithms are interpolated
         check_column(csv, d, lines, col, "positive", ATMOSPHERE_COLUMNS)
+    if d[0, 0] > US1976_LAYERS_TOP_M:   # above 86 km the seven layers are no longer the standard
+        raise FileError(csv, f"a first row at or below {US1976_LAYERS_TOP_M:g} m, where the closed-form U.S. 1976 "
+                        f"layers end ({ATMOSPHERE_COLUMNS})", "a row above it", line=int(lines[0]))
     return AtmosphereTable(altitude=d[:, 0], temperature=d[:, 1], pressure=d[:, 2], density=d[:, 3],
                            source=Path(csv).name)
 
 
-def load_tables(data: DataFiles) -> tuple[AeroTables, AtmosphereTable]:
-    """The aero and atmosphere tables a DataFiles names (C_A scaled by its aero_axial_scale)."""
+def exponential_atmosphere(density0: float, scale_height: float) -> AtmosphereTable:
+    """The exponential model's table (atmosphere.exponential_rows): below the launch, so it is all of the air."""
+    return AtmosphereTable(**exponential_rows(density0, scale_height),
+                           source=f"exponential: rho0 = {density0:g} kg/m^3, H = {scale_height:g} m")
+
+
+def drag_only_aero(drag_coefficient: float, axial_scale: float = 1.0) -> AeroTables:
+    """The drag-only model's table (aero.drag_only_grid): C_L = 0, C_D = drag_coefficient x axial_scale (the
+    C_A dispersion factor data.aero_axial_scale: without lift, C_D is the axial coefficient)."""
+    scaled = f" x {axial_scale:g}" if axial_scale != 1.0 else ""
+    return AeroTables(**drag_only_grid(drag_coefficient * axial_scale),
+                      source=f"drag only: C_D = {drag_coefficient:g}{scaled}, C_L = 0")
+
+
+def tables_key(data: DataFiles, model: ModelOptions) -> tuple:
+    """What load_tables(data, model) depends on: equal keys, same tables."""
+    return data.table_key + model.table_key
+
+
+def load_tables(data: DataFiles, model: ModelOptions | None = None) -> tuple[AeroTables, AtmosphereTable]:
+    """The aero and atmosphere tables of the models `model` selects (the default ModelOptions when None): the
+    files a DataFiles names (C_A scaled by its aero_axial_scale), or the drag-only and exponential models."""
+    model = ModelOptions() if model is None else model
     pick = lambda p, default: Path(p) if p else default
-    return (build_aero(pick(data.aero_axial, DEFAULT_AXIAL), pick(data.aero_normal_slope, DEFAULT_NORMAL_SLOPE),
-                       axial_scale=data.aero_axial_scale),
-            load_atmosphere(pick(data.atmosphere, DEFAULT_ATMOSPHERE)))
+    if model.aero == "drag_only":
+        aero = drag_only_aero(model.drag_coefficient, data.aero_axial_scale)
+    else:
+        aero = build_aero(pick(data.aero_axial, DEFAULT_AXIAL), pick(data.aero_normal_slope, DEFAULT_NORMAL_SLOPE),
+                          axial_scale=data.aero_axial_scale)
+    if model.atmosphere == "exponential":
+        atm = exponential_atmosphere(model.density0, model.scale_height)
+    else:
+        atm = load_atmosphere(pick(data.atmosphere, DEFAULT_ATMOSPHERE))
+    return aero, atm
 
 
 # ---------------------------------------------------------------------------------------------

@@ -225,6 +225,8 @@ CONTROL_SETS = ("absolute", "program_offset")
 PAPER_COSTS = ("absolute", "signed", "chord")
 DYNAMICS = ("planar", "rotating")
 PASSES = ("ascending", "descending")
+ATMOSPHERE_MODELS = ("us1976", "exponential")
+AERO_MODELS = ("tables", "drag_only")
 MIN_TOLERANCE = 1e-9     # the smallest terminal tolerance (a fraction of V_f; deg)
 
 #: Every field, in the order the GUI and --help show them.
@@ -232,7 +234,11 @@ SPECS: tuple[Spec, ...] = (
     # [vehicle] and [[stage]]
     Spec("vehicle.name", "vehicle", "name", "str", label="vehicle name"),
     _f("vehicle.reference_diameter", "vehicle", "reference_diameter", "m", 0, 20, "reference diameter",
-       "sets the aerodynamic reference area S = pi d^2 / 4", lo_open=True, step=0.01),
+       "sets the aerodynamic reference area S = pi d^2 / 4 unless vehicle.reference_area is set", lo_open=True,
+       step=0.01),
+    _f("vehicle.reference_area", "vehicle", "reference_area_override", "m^2", 0, 1000, "reference area",
+       "the aerodynamic reference area S; auto: pi d^2 / 4 from vehicle.reference_diameter", lo_open=True,
+       step=0.01, optional=AUTO),
     _f("vehicle.upper_mass", "vehicle", "upper_mass", "kg", 0, 1e6, "upper mass",
        "carried to orbit: payload, margin, fairing", step=1.0),
     Spec("stage.N.name", STAGE, "name", "str", label="name"),
@@ -274,13 +280,32 @@ SPECS: tuple[Spec, ...] = (
     # [constants]
     _f("constants.R0", "mission", "R0", "m", 1e3, 1e8, "Earth radius", step=1.0),
     # From 1e-3 m/s^2: a g0 near 0 gives an orbital speed V_f near 0, which every relative error divides by.
-    _f("constants.g0", "mission", "g0", "m/s^2", 1e-3, 100, "standard gravity", "mu = g0 R0^2", step=0.001),
+    _f("constants.g0", "mission", "g0", "m/s^2", 1e-3, 100, "surface gravity",
+       "sets mu = g0 R0^2 when constants.mu is auto; the Isp's standard gravity stays 9.80665", step=0.001),
+    # Up to 1e17 m^3/s^2, Saturn's 3.8e16 within it; Mission also checks that mu / R0^2 is in g0's range.
+    _f("constants.mu", "mission", "mu_override", "m^3/s^2", 1e3, 1e17, "gravitational parameter",
+       "mu of the inverse-square gravity; auto: g0 R0^2; set, it replaces constants.g0 (surface gravity mu / R0^2)",
+       step=1e9, optional=AUTO),
     _f("constants.omega_E", "mission", "omega_e", "rad/s", 0, 1e-2, "Earth rotation rate",
        "sets only the initial speed in the planar model; the Earth's spin in the rotating model", step=1e-7),
     # [model]
     _c("model.dynamics", "model", "dynamics", DYNAMICS, "dynamics",
        "planar: 2-DOF in a plane over a non-rotating Earth (the paper's); rotating: 3-DOF over the rotating Earth"),
     _b("model.j2", "model", "j2", "J2 gravity", "rotating model only: add the Earth's oblateness term J2 to gravity"),
+    # [atmosphere] and [aero]: which models the tables are built from (docs/MODEL.md sections 4 and 5)
+    _c("atmosphere.model", "model", "atmosphere", ATMOSPHERE_MODELS, "atmosphere model",
+       "us1976: U.S. Standard Atmosphere 1976 (closed form to 86 km, the data.atmosphere rows above); exponential: "
+       "rho = density0 exp(-h / scale_height), isothermal, p = 101325 Pa rho / density0"),
+    _f("atmosphere.density0", "model", "density0", "kg/m^3", 1e-6, 1000, "sea-level density",
+       "exponential model: rho at h = 0", step=0.001),
+    # From 2 km: the fast atmosphere table reaches 1000 km, where a shorter scale height's density underflows a double.
+    _f("atmosphere.scale_height", "model", "scale_height", "m", 2000, 1e6, "scale height",
+       "exponential model: H", step=10.0),
+    _c("aero.model", "model", "aero", AERO_MODELS, "aerodynamics model",
+       "tables: C_L, C_D(alpha, Mach) built from the data.aero_* curves; drag_only: C_D = aero.drag_coefficient, no "
+       "lift (not in the paper mode, whose trim inverts C_L)"),
+    _f("aero.drag_coefficient", "model", "drag_coefficient", "-", 0, 100, "drag coefficient",
+       "drag_only model: C_D at every alpha and Mach (times data.aero_axial_scale)", step=0.01),
     # [constraints]
     _f("constraints.q_alpha_max", "constraints", "q_alpha_max", "Pa rad", 0, 1e6, "(q alpha)_max",
        "|q alpha| limit (eq 8)", lo_open=True, step=100.0, slider=True),
@@ -368,10 +393,12 @@ SPECS: tuple[Spec, ...] = (
     Spec("data.aero_normal_slope", "data", "aero_normal_slope", "path", label="C_N_alpha(Mach) table",
          help="CSV, Mach and dC_N/dalpha per degree; empty: the packaged table"),
     Spec("data.atmosphere", "data", "atmosphere", "path", label="atmosphere above 86 km",
-         help="CSV, altitude m, T K, p Pa, rho kg/m^3; empty: the packaged U.S. 1976 rows"),
+         help="CSV, altitude m, T K, p Pa, rho kg/m^3, from at most 86 km up (atmosphere.model us1976); empty: the "
+              "packaged U.S. 1976 rows"),
     # Dispersion factors (Monte Carlo studies): 1 is the tabulated model.
     _f("data.aero_axial_scale", "data", "aero_axial_scale", "-", 0, 10, "C_A scale",
-       "multiplies the C_A(Mach) table, so C_D and C_L built from it; 1: as tabulated", lo_open=True, step=0.01),
+       "multiplies the C_A(Mach) table, so C_D and C_L built from it (drag_only: aero.drag_coefficient); 1: as "
+       "tabulated", lo_open=True, step=0.01),
     _f("data.density_scale", "data", "density_scale", "-", 0, 10, "air density scale",
        "multiplies rho in q, drag, lift and the q alpha limit; pressure and speed of sound unchanged; 1: the "
        "standard atmosphere", lo_open=True, step=0.01),

@@ -29,12 +29,18 @@ def variant(cls: type[ArcModel], dynamics: str) -> type[ArcModel]:
 
 def mode_of(problem: Problem) -> type[ArcModel]:
     """The arc model a problem selects: its mode's, for its model.dynamics. A mode without arcs for those dynamics
-    (a rotating-Earth problem in the paper mode) is a ProblemError, found before anything is built or estimated."""
+    (a rotating-Earth problem in the paper mode) or that aero model (drag only in the paper mode) is a
+    ProblemError, found before anything is built or estimated."""
     cls = variant(mode_class(problem.options.mode), problem.model.dynamics)
     if problem.model.dynamics not in cls.dynamics:
         raise ProblemError("model.dynamics", " or ".join(map(repr, cls.dynamics)), problem.model.dynamics,
                            f"model.dynamics: the {cls.name} mode flies {' or '.join(map(repr, cls.dynamics))} "
                            f"arcs only so far, got {problem.model.dynamics!r}")
+    if problem.model.aero not in cls.aero_models:
+        allowed = " or ".join(map(repr, cls.aero_models))
+        raise ProblemError("aero.model", allowed, problem.model.aero,
+                           f"aero.model: the {cls.name} mode flies {allowed} aerodynamics only, got "
+                           f"{problem.model.aero!r}")
     return cls
 
 

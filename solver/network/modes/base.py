@@ -8,6 +8,7 @@ import numpy as np
 
 from ...model.params import pack
 from ...model.problem import Problem
+from ...model.schema import AERO_MODELS
 from ..grid import layer_radii
 from ..layout import S_BETA, S_R
 from ..sweep import Layer
@@ -25,6 +26,7 @@ class ArcModel(abc.ABC):
     layers_field: ClassVar[str]         #: the field of `settings` that counts the altitude layers
     spacing_field: ClassVar[str] = "altitude_spacing"   #: the field of `settings` with their spacing law
     dynamics: ClassVar[tuple[str, ...]] = ("planar",)   #: the model.dynamics values its arcs can fly
+    aero_models: ClassVar[tuple[str, ...]] = AERO_MODELS  #: the aero.model values it can fly
     flown: ClassVar[str]                #: "alpha": alpha held between points; "attitude": theta linear between them
     diagnosable: ClassVar[bool] = False  #: a missed goal is settled by solver.network.verdict (finer grid / unreachable)
     interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves

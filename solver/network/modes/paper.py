@@ -23,6 +23,7 @@ class PaperModel(ArcModel):
     flown = "alpha"   # re-simulation holds alpha exactly as the network used it
     interactive = {"grid": dict(m=600, n=60, K=60)}
     size_fields = ("grid.m", "grid.n", "grid.K")
+    aero_models = ("tables",)   # the trim inverts C_L(alpha): a drag-only table has no lift to invert
 
     def __init__(self, problem: Problem):
         super().__init__(problem)

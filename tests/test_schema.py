@@ -21,6 +21,8 @@ SPECS = schema.all_specs(schema.DEFAULT_STAGES, schema.DEFAULT_BOOSTERS)   # the
 #: fields that cannot take any other value alone: a fairing's mass needs its jettison time; stage 1 has no coast
 #: before it; an elliptic orbit takes two keys and moves the flight-path angle (tests/test_vehicle_phases.py checks
 #: these errors)
+#: auto fields whose range is far wider than a vehicle that still lifts off: a value near the default's instead
+NEAR_DEFAULT = {"constants.mu": 1.001 * 9.80665 * 6378137.0 ** 2}
 NOT_ALONE = {"vehicle.fairing_mass", "stage.1.coast_before", "final.perigee_altitude", "final.apogee_altitude",
              "final.semi_major_axis", "final.eccentricity"}
 DATA = {"data.aero_axial": DEFAULT_AXIAL, "data.aero_normal_slope": DEFAULT_NORMAL_SLOPE,
@@ -50,6 +52,8 @@ def new_value(s: schema.Spec, current, tmp_path):
         shutil.copy(DATA[s.key], p)
         return str(p)
     lo, hi = s.lo, s.hi
+    if s.key in NEAR_DEFAULT:
+        return NEAR_DEFAULT[s.key]
     if current is None:
         x = lo + 0.013 * (hi - lo)
     else:

@@ -224,3 +224,33 @@ def test_bad_inputs(delta3):
         cp.solve_phases(**delta3, mesh=(4, 4, 6))
     with pytest.raises(ValueError, match="circular"):
         cp.OrbitTarget(7e6, 0.0, 0.5, 0.1, 0.2)
+
+
+# ------------------------------------------------------------------------------------------------ from a Problem
+
+def test_the_delta_iii_vehicle_file_through_the_collocation():
+    """assets/vehicles/delta3.toml, read as any vehicle file, gives the benchmark's inputs and its optimum."""
+    from solver import load_problem
+    from solver.baselines.collocation_phases import problem_inputs, solve_problem
+    from solver.model.resources import VEHICLES_DIR
+    p = load_problem(VEHICLES_DIR / "delta3.toml")
+    inp, ref = problem_inputs(p), cp.delta3_phases()
+    assert inp["liftoff_mass"] == pytest.approx(ref["liftoff_mass"])
+    row = lambda ph: (ph.t_start, ph.t_end, ph.vacuum_thrust, ph.mass_flow, ph.drop_at_start)
+    assert [row(ph) for ph in inp["phases"]] == [pytest.approx(row(ph)) for ph in ref["phases"]]
+    assert (inp["earth"].mu, inp["earth"].radius, inp["earth"].omega) == (ref["earth"].mu, ref["earth"].radius,
+                                                                         ref["earth"].omega)
+    assert inp["drag"].cd == ref["drag"].cd and inp["drag"].area == pytest.approx(ref["drag"].area)
+    t, tr = inp["target"], ref["target"]
+    assert (t.a, t.e, t.i, t.raan, t.argp) == pytest.approx((tr.a, tr.e, tr.i, tr.raan, tr.argp))
+    r = solve_problem(p)
+    assert r.success and abs(r.final_mass - cp.DELTA3_FINAL_MASS_KG) < BETTS_TOL_KG
+
+
+def test_a_problem_the_multi_phase_collocation_cannot_take_is_a_one_line_error():
+    from solver import ProblemError, default_problem
+    from solver.baselines.collocation_phases import problem_inputs
+    with pytest.raises(ProblemError, match=r"^model.dynamics: must be 'rotating'"):
+        problem_inputs(default_problem())
+    with pytest.raises(ProblemError, match=r"^aero.model: must be 'drag_only'"):
+        problem_inputs(default_problem(model={"dynamics": "rotating"}))

@@ -48,7 +48,10 @@ def main(argv=None):
                 dtheta_deg=tuple(a.dtheta_span * np.sign(u) * np.abs(u) ** 3))
     # compile (and warm) the kernels on a small grid first
     tc = time.perf_counter()
-    ep.sweep(s, ep.Grid(layers=3, gamma_bins=4, alt_bins=4))
+    gw = ep.Grid(layers=20, max_labels=50)
+    rw = ep.sweep(s, gw)
+    kw, thw = ep.backtrack(rw, gw.layers, ep.select_goal(rw, s, gw)[0])
+    ep.polish(s, kw, thw, knots=6, resample=True, iterations=1)
     print(f"warm-up {time.perf_counter() - tc:.1f} s")
     t0 = time.perf_counter()
     res = ep.sweep(s, g)

@@ -5,11 +5,13 @@ Layers are values of the specific orbital energy E = v^2/2 - mu/r, from the pad'
 quadratically (uniform in sqrt(E - E_pad), about uniform in time over the first stage). Thrust increases E whenever
 it has a forward component, so every arc lands on the next layer by Newton steps on E, and the top layer meets the
 semi-major axis exactly. A label is the full 3-D state (t, r, v, m) with the pitch attitude theta above the local
-horizontal, in a fixed inertial launch plane; an arc flies a constant pitch rate from a discrete set, so theta(t)
-is continuous and piecewise linear. The mass is a function of time alone (constant flows, drops at fixed times),
+horizontal, in a fixed inertial launch plane; an arc turns the attitude by one of a discrete set of angles at a
+constant pitch rate (the angle over the arc's duration estimated from the energy rate), so theta(t) is continuous
+and piecewise linear. The mass is a function of time alone (constant flows, drops at fixed times),
 so the earliest label is the heaviest: each (flight-path angle, altitude) bin of a layer keeps its earliest label.
-At the top layer the labels within tolerances of e and argp compete on time; a polish corrects theta(t) by hat
-functions and the plane by two angles to put the end exactly on the orbit at the earliest cutoff.
+At the top layer the labels within tolerances of e and argp compete on time. The polish refits theta(t) as a
+polyline on a few knots (or corrects it by hat functions) and tilts the plane by two angles, and SLSQP puts the end
+exactly on the orbit at the earliest cutoff.
 
 The dynamics are solver.model.rotating_eom.derivs_air (thrust along the pitch attitude in the launch plane, drag
 on the Earth-relative velocity), called at the lift-off time so the plane stays fixed in inertial space, with the
@@ -305,6 +307,20 @@ def fly_program(knot_t, knot_th, y0, e_end, t_stop, P, air, aa, am, acl, acd, re
     return ARC_STEPS, t, y, 20 * MAX_STEPS
 
 
+@njit(**PAR_OPTS)
+def program_ends(knot_t, knot_th, normals, y0, e_end, t_stop, P, air, aa, am, acl, acd, out):
+    """fly_program for each row of knot_th (m, nk) in the plane of normals[row], in parallel: out (m, 9) = status,
+    t, y_end."""
+    rec = np.zeros((0, 9))
+    for k in prange(knot_th.shape[0]):
+        Pk = P.copy()
+        Pk[P_LPN_X], Pk[P_LPN_Y], Pk[P_LPN_Z] = normals[k, 0], normals[k, 1], normals[k, 2]
+        st, t, y, _ = fly_program(knot_t, knot_th[k], y0, e_end, t_stop, Pk, air, aa, am, acl, acd, rec)
+        out[k, 0] = st
+        out[k, 1] = t
+        out[k, 2:9] = y
+
+
 # ---------------------------------------------------------------------------------------------
 # Orbits
 
@@ -336,18 +352,20 @@ def top_errors(labels: np.ndarray, s: Setup) -> np.ndarray:
 
 @dataclass
 class Grid:
-    layers: int = 60
-    gamma_bins: int = 48
-    alt_bins: int = 48
-    theta_bins: int = 1
-    max_labels: int = 600
+    """The network's settings (the defaults are the measured ones of bench/delta3_network.py)."""
+    layers: int = 40               #: energy layers above the pad
+    gamma_bins: int = 48           #: flight-path-angle bins a layer (over the layer's own range)
+    alt_bins: int = 48             #: altitude bins a layer
+    theta_bins: int = 1            #: pitch-attitude bins a layer (1: labels of other attitudes compete)
+    max_labels: int = 600          #: a layer keeps at most this many (the bins widen 1.5x until they fit)
+    #: deg, the attitude turn of each control over an arc (cubic in [-1, 1]: fine near 0)
     dtheta_deg: tuple = tuple(8.0 * np.sign(u) * abs(u) ** 3 for u in np.linspace(-1, 1, 13))
     spacing: float = 2.0           #: E_j - E_pad grows as (j / n) ** spacing
-    theta0_deg: tuple = tuple(np.arange(50.0, 90.01, 1.0))
-    e_tol: float = 0.002
+    theta0_deg: tuple = tuple(np.arange(50.0, 90.01, 1.0))   #: deg, the lift-off attitudes tried
+    e_tol: float = 0.002           #: a top label is a candidate within this of e ...
+    argp_tol_deg: float = 0.5      #: ... and this of argp (deg)
     gamma_min_deg: float = -15.0   #: deg, labels diving steeper are dropped
     h_max_m: float = 400e3         #: m, labels higher are dropped (the benchmark inserts near 200 km)
-    argp_tol_deg: float = 0.5
 
 
 def energy_layers(s: Setup, n: int, spacing: float = 2.0) -> np.ndarray:
@@ -449,6 +467,9 @@ def backtrack(res: SweepResult, j_top: int, i: int):
 def select_goal(res: SweepResult, s: Setup, g: Grid):
     """(index, errors, candidates) of the earliest top-layer label within the e and argp tolerances (else the
     closest in tolerance units)."""
+    if len(res.labels) - 1 < res.layers.size or res.labels[-1].shape[0] == 0:
+        raise RuntimeError(f"no label reached the top layer (the sweep stopped at layer {len(res.labels) - 1} of "
+                           f"{res.layers.size})")
     top = res.labels[-1]
     err = top_errors(top, s)
     scaled = np.abs(err[:, :2]) / np.array([g.e_tol, g.argp_tol_deg * DEG])
@@ -534,33 +555,42 @@ def polish(s: Setup, kt, kth, knots: int = 12, iterations: int = 60, fd_step: fl
         grid_t = np.union1d(kt, np.linspace(0.0, T, knots))
         base = np.interp(grid_t, kt, kth)
         B = _hats(grid_t, T, knots)
+    grid_t = np.ascontiguousarray(grid_t)
     flights = [0]
     cache = {}
 
+    aa, am, acl, acd = s.aero
+    y0 = np.concatenate([s.r0, s.v0, [s.m0]])
+
+    def fly_many(X):
+        """Fly the rows of X not yet flown, in one parallel kernel call, into the cache."""
+        new = [x for x in X if x.tobytes() not in cache]
+        if not new:
+            return
+        Xn = np.array(new)
+        TH = np.ascontiguousarray(base[None, :] + Xn[:, :knots] @ B.T)
+        inc, node = tg.i + Xn[:, knots] * DEG, tg.raan + Xn[:, knots + 1] * DEG
+        N = np.column_stack([np.sin(inc) * np.sin(node), -np.sin(inc) * np.cos(node), np.cos(inc)])
+        out = np.empty((len(new), 9))
+        program_ends(grid_t, TH, N, y0, s.energy_target, s.t_last, s.P, s.air, aa, am, acl, acd, out)
+        flights[0] += len(new)
+        r, v = out[:, 2:5], out[:, 5:8]
+        h = np.cross(r, v)
+        ev = np.cross(v, h) / s.mu - r / np.linalg.norm(r, axis=1)[:, None]
+        g_all = np.column_stack([(h - h_t * Wv) / h_t, ev @ Qv])
+        for x, row, gk in zip(new, out, g_all):
+            # a flight that never reaches E_f: a flat, bad value (the start is a network path that does)
+            cache[x.tobytes()] = (row[1], gk) if row[0] == ARC_LANDED else (1e4, np.full(4, 10.0))
+
     def fly(x):
-        key = x.tobytes()
-        if key not in cache:
-            th = base + B @ x[:knots]
-            n = plane_normal_of(tg.i + x[knots] * DEG, tg.raan + x[knots + 1] * DEG)
-            st, t, y, _ = program_flight(s, grid_t, th, n)
-            flights[0] += 1
-            if st != ARC_LANDED:
-                cache[key] = (1e4, np.full(4, 10.0))
-            else:
-                r, v = y[:3], y[3:6]
-                h = np.cross(r, v)
-                ev = np.cross(v, h) / s.mu - r / np.linalg.norm(r)
-                cache[key] = (t, np.concatenate([(h - h_t * Wv) / h_t, [ev @ Qv]]))
-        return cache[key]
+        fly_many([x])
+        return cache[x.tobytes()]
 
     def num_grad(f, x):
-        f0 = f(x)
-        J = []
-        for i in range(x.size):
-            xp = x.copy()
-            xp[i] += fd_step
-            J.append((np.asarray(f(xp)) - np.asarray(f0)) / fd_step)
-        return np.array(J).T
+        steps = [x] + [x + fd_step * np.eye(x.size)[i] for i in range(x.size)]
+        fly_many(steps)
+        f0 = np.asarray(f(x))
+        return np.array([(np.asarray(f(xp)) - f0) / fd_step for xp in steps[1:]]).T
 
     obj = lambda x: fly(x)[0] / 100.0
     con = lambda x: fly(x)[1] * 100.0

@@ -58,7 +58,7 @@ def section(data: dict) -> tuple[str, str, str]:
             "computation (the network's sweep and backtracking, the GA's optimisation, the collocation's NLP build, "
             "continuation and polish from the linear guess), without the re-simulation check; \"call s\" is the "
             "whole call. The ratios are of \"method s\" to the network's dynamic and paper modes in the same run. "
-            "The margin is the stage-2 propellant left when the method's own final state is within the terminal "
+            "The margin is the last-stage propellant left when the method's own final state is within the terminal "
             "tolerances (0.5 % in V, 0.5 deg in gamma).")
     return ("compare_bench", "Network, GA and collocation side by side (`python bench/compare_bench.py`)",
             md_table(["method", "x network-dynamic", "x network-paper", "method s", "call s", "status", "margin kg",

@@ -5,7 +5,7 @@
     python bench/dynamic_grids.py --cases explorer,default --repeats 1
 
 Each grid solves the default problem with re-simulation off, on the default Numba threads. The margin is
-the stage-2 propellant left, also as a share of the collocation optimum's (bench/results/compare_bench.json,
+the last-stage propellant left, also as a share of the collocation optimum's (bench/results/compare_bench.json,
 `python bench/compare_bench.py`; solved here with --collocation). Results: a markdown table on stdout,
 bench/results/dynamic_grids.json and its section of docs/BENCHMARKS.md.
 """
@@ -48,14 +48,14 @@ def collocation_margin_kg(run: bool) -> float | None:
         from solver.baselines.collocation import solve_collocation
         prob = default_problem()
         co = solve_collocation(prob, guesses=("network",), network=solve(prob))
-        print(f"collocation: {co.status}, {co.summary['stage2_propellant_left_kg']:.2f} kg, "
+        print(f"collocation: {co.status}, {co.summary['propellant_left_kg']:.2f} kg, "
               f"{co.wall_time_s:.1f} s", file=sys.stderr)
-        return co.summary["stage2_propellant_left_kg"] if co.success else None
+        return co.summary["propellant_left_kg"] if co.success else None
     try:
         cases = json.loads(COMPARE.read_text())["cases"]
     except (OSError, ValueError, KeyError):
         return None
-    return next((c.get("stage2_propellant_left_kg") for c in cases if c.get("method") == "collocation"), None)
+    return next((c.get("propellant_left_kg") for c in cases if c.get("method") == "collocation"), None)
 
 
 def run_case(settings: dict, repeats: int) -> dict:
@@ -67,7 +67,7 @@ def run_case(settings: dict, repeats: int) -> dict:
     return dict(layers=d.layers, spacing=d.altitude_spacing, gamma_bins=d.gamma_bins, speed_bin=prob.speed_bin,
                 controls=d.n_controls, dt_max=d.dt_max, dt_max_high=d.dt_max_high, status=sol.status,
                 refined=bool(s["refined"]), dV_pct=100 * s["dV_rel"], dgamma_deg=s["dgamma_deg"],
-                t_f=s["final_time_s"], margin_kg=s["stage2_propellant_left_kg"], arcs=s["arcs_evaluated"],
+                t_f=s["final_time_s"], margin_kg=s["propellant_left_kg"], arcs=s["arcs_evaluated"],
                 solve_s=statistics.median(times), times_s=times, arcs_per_s=s["arcs_evaluated"] / statistics.median(times))
 
 
@@ -92,7 +92,7 @@ def section(data: dict) -> tuple[str, str, str]:
     """(name, title, markdown) of this bench's section of docs/BENCHMARKS.md, from its results JSON."""
     ref = data.get("collocation_margin_kg")
     note = (f"Each grid solves the default problem, median of {data.get('repeats', '?')} warm solves, re-simulation "
-            "off, margin polish on; \"solve s\" is the sweep. The margin is the stage-2 propellant left, "
+            "off, margin polish on; \"solve s\" is the sweep. The margin is the last-stage propellant left, "
             + (f"as a share of the collocation optimum's {ref:.2f} kg under the same limits (pitch rate included). "
                if ref else "with no collocation reference in this run. ")
             + "\"RK4 step\" is the largest step in the atmosphere / above `dynamic.high_altitude`; \"refined\" marks a "

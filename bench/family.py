@@ -17,7 +17,7 @@ grid, re-simulation on),
 then by direct collocation (solver.baselines.collocation) from each initial guess: "linear", "program" and
 "network" (the network's Solution as the guess, where the collocation module supports it). A guess runs as
 its own solve_collocation call, so its status, wall time (NLP build included) and margin are its own. The
-margin is the stage-2 propellant left at the goal. Collocation imposes the same limits as the network (q*alpha,
+margin is the last-stage propellant left at the goal. Collocation imposes the same limits as the network (q*alpha,
 alpha_max and, in the collocation module's attitude formulation, the pitch-rate limit; the JSON records which
 formulation ran), so its best margin is the reference the network's margin is measured against.
 Results: bench/results/family.json, a markdown table in bench/results/family.md (also on stdout) and its
@@ -90,7 +90,7 @@ def run_network(path: Path, repeats: int) -> tuple[dict, object]:
     s = sol.summary
     row = dict(status=sol.status, message=sol.message, refined=bool(s.get("refined")), polished=bool(s.get("polished")),
                polish_gain_kg=_num((s.get("polish") or {}).get("gain_kg")),
-               margin_kg=_num(s["stage2_propellant_left_kg"]), dV_pct=_num(100 * abs(s["dV_rel"])),
+               margin_kg=_num(s["propellant_left_kg"]), dV_pct=_num(100 * abs(s["dV_rel"])),
                dgamma_deg=_num(abs(s["dgamma_deg"])), t_f=_num(s["final_time_s"]),
                max_q_alpha=_num(s["max_q_alpha"]), max_pitch_rate_deg_s=_num(s.get("max_pitch_rate_deg_s")),
                pitch_rate_limit_deg_s=_num(s.get("pitch_rate_limit_deg_s")),
@@ -145,7 +145,7 @@ def run_collocation(prob, sol, mesh: tuple[int, int] | None) -> dict:
         ok = bool(r.success and s.get("within_tolerance"))
         out[g] = dict(status=r.status, success=bool(r.success), within_tolerance=bool(s.get("within_tolerance")),
                       wall_time_s=r.wall_time_s, build_time_s=r.build_time_s, iterations=r.iterations, t_f=r.t_f,
-                      margin_kg=_num(s["stage2_propellant_left_kg"]) if ok else None,
+                      margin_kg=_num(s["propellant_left_kg"]) if ok else None,
                       q_alpha_violation=_num(s.get("q_alpha_violation")), n_intervals=list(r.n_intervals),
                       formulation=getattr(r, "formulation", None),
                       max_pitch_rate_deg_s=_num(s.get("max_pitch_rate_deg_s", math.nan)))
@@ -200,7 +200,7 @@ def note(repeats: int, collocation: bool, mesh, reused_from: str | None = None, 
                + (f"; its rows reused from an earlier run of this bench (`{reused_from}`; re-run for: "
                   f"{', '.join(rerun or []) or 'none'}). " if reused_from else ". ")
                if collocation else "Collocation not run. ")
-            + "Margin: stage-2 propellant left (kg); n/a for a collocation run that failed or missed the tolerances.")
+            + "Margin: last-stage propellant left (kg); n/a for a collocation run that failed or missed the tolerances.")
 
 
 def section(data: dict) -> tuple[str, str, str]:

@@ -16,7 +16,7 @@ For each draw:
   same limits) from three initial guesses, the network's path, the eq 9 program and a linear guess, each
   approaching the q*alpha limit by continuation (x4, x2, x1). Its best run whose solve_ivp re-flight meets the
   terminal tolerances is the optimum the two answers are measured against.
-The margin is the stage-2 propellant left. A draw the reference does not solve has no ratio; a draw the reference
+The margin is the last-stage propellant left. A draw the reference does not solve has no ratio; a draw the reference
 solves and an answer calls `unreachable` is a false `unreachable`.
 
     python bench/family.py --random 12 --seed 1 --seed 2 --seed 3 --reuse-reference
@@ -78,7 +78,7 @@ def draw(seed: int, index: int) -> dict:
 
 
 def _margin(sol) -> float | None:
-    m = sol.summary.get("stage2_propellant_left_kg")
+    m = sol.summary.get("propellant_left_kg")
     return float(m) if sol.status == "optimal" and m is not None and math.isfinite(m) else None
 
 
@@ -102,7 +102,7 @@ def reference(problem, network_sol) -> dict:
             continue
         ok = co.success and bool(co.reflight.get("within_tolerance"))
         runs[name] = dict(status=co.status, converged=bool(co.success), flight_within_tolerance=ok,
-                          margin_kg=float(co.reflight["stage2_propellant_left_kg"]) if ok else None,
+                          margin_kg=float(co.reflight["propellant_left_kg"]) if ok else None,
                           wall_time_s=time.perf_counter() - t)
     good = [(r["margin_kg"], g) for g, r in runs.items() if r.get("margin_kg") is not None]
     best = max(good) if good else (None, None)

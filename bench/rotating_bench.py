@@ -9,7 +9,7 @@
 Each case is assets/vehicles/rotating_example.toml (the default vehicle, [model] dynamics = "rotating", its
 [dynamic] table the documented 3-D grid) with [final] inclination set, solved with
 solver.solve (verdict on, re-simulation on) after a small warm-up solve (the Numba compile is not timed).
-Reported per case: status, margin (stage-2 propellant left), V and gamma errors (inertial), the inclination
+Reported per case: status, margin (last-stage propellant left), V and gamma errors (inertial), the inclination
 error of the network's trajectory and of its solve_ivp re-flight, the launch azimuth and its trim, the
 sweep time (solve_time_s), the whole call's wall time (verdict included) and the time the explorer waits for a
 result: the call without its margin polish and re-simulation (solve(..., polish=False), which the explorer
@@ -52,7 +52,7 @@ def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocati
     p = problem_for(inclination, orbit_pass, grid)
     times, sol = timed(lambda: solve(p, certify=False), repeats)
     s, r = sol.summary, sol.resim
-    keys = ("stage2_propellant_left_kg", "dV_rel", "dV_m_s", "dgamma_deg", "final_inclination_deg",
+    keys = ("propellant_left_kg", "dV_rel", "dV_m_s", "dgamma_deg", "final_inclination_deg",
             "inclination_error_deg", "launch_azimuth_deg", "inertial_azimuth_deg", "untrimmed_launch_azimuth_deg",
             "azimuth_trim_deg", "final_V_inertial_m_s", "final_V_relative_m_s", "liftoff_V_inertial_m_s",
             "max_pitch_rate_deg_s", "max_q_alpha_total", "max_sideslip_deg", "solve_time_s", "arcs_evaluated",
@@ -68,16 +68,16 @@ def case(inclination: float, orbit_pass: str, grid: str, repeats: int, collocati
     first = p.replace(options={"resimulate": False})
     ftimes, fsol = timed(lambda: solve(first, polish=False, certify=False), repeats)
     row.update(first_result_s=statistics.median(ftimes), first_result_times_s=ftimes,
-               first_result_margin_kg=fsol.summary.get("stage2_propellant_left_kg"))
+               first_result_margin_kg=fsol.summary.get("propellant_left_kg"))
     if collocation:
         from solver.baselines.collocation_rotating import solve_collocation_rotating
         t = time.perf_counter()
         c = solve_collocation_rotating(p, network=sol)
-        row["collocation"] = dict(status=c.status, success=bool(c.success), margin_kg=c.summary.get("stage2_propellant_left_kg"),
+        row["collocation"] = dict(status=c.status, success=bool(c.success), margin_kg=c.summary.get("propellant_left_kg"),
                                   t_f=c.summary.get("final_time_s"), inclination_deg=c.summary.get("final_inclination_deg"),
                                   wall_s=time.perf_counter() - t)
         if c.success and sol.status == "optimal" and row["collocation"]["margin_kg"]:
-            row["network_over_collocation_pct"] = 100 * s["stage2_propellant_left_kg"] / row["collocation"]["margin_kg"]
+            row["network_over_collocation_pct"] = 100 * s["propellant_left_kg"] / row["collocation"]["margin_kg"]
     return row
 
 
@@ -88,7 +88,7 @@ def markdown(rows: list) -> str:
         vE = r["liftoff_V_inertial_m_s"] * math.sin(math.radians(r["inertial_azimuth_deg"]))
         c = r.get("collocation") or {}
         cm = fmt(c["margin_kg"], ".1f") if c.get("success") and c.get("margin_kg") is not None else (c.get("status") or "")
-        margin = fmt(r["stage2_propellant_left_kg"], ".1f") if r["status"] == "optimal" else ""
+        margin = fmt(r["propellant_left_kg"], ".1f") if r["status"] == "optimal" else ""
         out.append([r["grid"], f"{r['inclination_deg']:g}", fmt(r.get("network_over_collocation_pct"), ".1f", ""),
                     margin, cm, fmt(r["first_result_s"], ".2f"), fmt(r["wall_s"], ".2f"), fmt(r["solve_time_s"], ".2f"),
                     r["status"], fmt(r["launch_azimuth_deg"], ".1f"), f"{vE:.0f}", fmt(100 * r["dV_rel"], "+.3f"),
@@ -132,7 +132,7 @@ def main(argv=None) -> int:
             # on the documented grid's network answer, and shared by both rows.
             row = case(inc, a.orbit_pass, grid, a.repeats, a.collocation and grid == "documented")
             rows.append(row)
-            print(f"{grid:10s} i={inc:5.1f}  {row['status']:17s} margin {row['stage2_propellant_left_kg']:7.1f} kg  "
+            print(f"{grid:10s} i={inc:5.1f}  {row['status']:17s} margin {row['propellant_left_kg']:7.1f} kg  "
                   f"dV {100 * row['dV_rel']:+.3f} %  dgamma {row['dgamma_deg']:+.3f} deg  "
                   f"inc err {row['inclination_error_deg']:+.4f} (resim {row['resim_inclination_error_deg']:+.4f}) deg  "
                   f"Az {row['launch_azimuth_deg']:.3f} (trim {row['azimuth_trim_deg']:+.3f})  "
@@ -145,7 +145,7 @@ def main(argv=None) -> int:
             r["collocation"] = dict(twin["collocation"], from_grid="documented")
             c = r["collocation"]
             if c.get("success") and r["status"] == "optimal" and c.get("margin_kg"):
-                r["network_over_collocation_pct"] = 100 * r["stage2_propellant_left_kg"] / c["margin_kg"]
+                r["network_over_collocation_pct"] = 100 * r["propellant_left_kg"] / c["margin_kg"]
     write_results(Path(a.out), load, threads=os.environ.get("NUMBA_NUM_THREADS", "default"), repeats=a.repeats,
                   rows=rows)
     from results_io import atomic_write

@@ -97,7 +97,7 @@ def main(argv=None) -> int:
             p = p.replace(dynamic=dict(p.dynamic.__dict__, **over))
             sol = solve(p, polish=False, verdict=False, certify=False)
             cases.append(dict(grid=over, inclination_deg=inc, problem=p, status=sol.status,
-                              unpolished_kg=sol.summary.get("stage2_propellant_left_kg"),
+                              unpolished_kg=sol.summary.get("propellant_left_kg"),
                               pending=sol.pending_polish))
             print(f"network {json.dumps(over):24s} i={inc:4.0f}: {sol.status}", flush=True)
     rows, table = [], {}

@@ -30,7 +30,7 @@ def shoot(browser, inclination: float, png: Path, size: tuple[int, int]) -> dict
         s = sol.summary
         return dict(problem=mode_of(sol.problem).describe(sol.problem), status=sol.status, message=sol.message,
                     azimuth=s.get("launch_azimuth_deg"), inclination=s.get("final_inclination_deg"),
-                    raan=s.get("final_raan_deg"), margin=s.get("stage2_propellant_left_kg"),
+                    raan=s.get("final_raan_deg"), margin=s.get("propellant_left_kg"),
                     time=s.get("total_time_s"), track_points=len(app.scene.ground_track.points) + 1)
     flags = ["--model.dynamics", "rotating", "--final.inclination", str(inclination)]
     return serve_and_shoot(browser, flags, png, size, ready="tr:has-text('launch azimuth')", settle_s=SETTLE_S,

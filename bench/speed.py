@@ -15,7 +15,7 @@ timed calls; the median counts):
 - cli: `python launch.py solve` as a whole process (imports included), `--no-certify` where the tree has it.
 
 The ratio is the baseline's median over this tree's: above 1, this tree is faster. Both trees' margins
-(stage-2 propellant left) and statuses stand beside the times. The baseline worktree is made under
+(last-stage propellant left) and statuses stand beside the times. The baseline worktree is made under
 ~/.cache/ascent-network/baseline/ ($XDG_CACHE_HOME) on first use. Results: bench/results/speed.json and its
 section of docs/BENCHMARKS.md.
 """
@@ -83,7 +83,7 @@ for _ in range(repeats):
     t = time.perf_counter()
     sol = call()
     times.append(time.perf_counter() - t)
-m = sol.summary.get("stage2_propellant_left_kg")
+m = sol.summary.get("propellant_left_kg", sol.summary.get("stage2_propellant_left_kg"))   # the baseline tree's older name
 print(json.dumps(dict(times=times, status=sol.status, margin_kg=m if sol.status == "optimal" else None)))
 """
 

@@ -150,8 +150,8 @@ def _print_polish(prob, sol, co, file) -> None:
     rows = [
         ("", "network", "polished (collocation)"),
         ("status", sol.status, f"{co.status} ({co.formulation})"),
-        ("stage-2 propellant left", f(sn.get("stage2_propellant_left_kg"), ".1f") + " kg",
-         f(sc["stage2_propellant_left_kg"], ".1f") + " kg"),
+        ("last-stage propellant left", f(sn.get("propellant_left_kg"), ".1f") + " kg",
+         f(sc["propellant_left_kg"], ".1f") + " kg"),
         ("flight time t_f", f(sn.get("flight_time_s"), ".3f") + " s", f(sc["flight_time_s"], ".3f") + " s"),
         ("h error (h - h_f)", f(sn.get("final_altitude_m", math.nan) - prob.target_altitude, ".3f") + " m",
          f(sc["dh_m"], ".3f") + " m"),
@@ -171,8 +171,8 @@ def _print_polish(prob, sol, co, file) -> None:
     print("-" * (w0 + w1 + 30), file=file)
     for a, b, c in rows:
         print(f"{a:<{w0}}  {b:<{w1}}  {c}", file=file)
-    gain = sc["stage2_propellant_left_kg"] - sn.get("stage2_propellant_left_kg", math.nan)
-    print(f"{'polished - network':<{w0}}  {f(gain, '+.1f')} kg of stage-2 propellant", file=file)
+    gain = sc["propellant_left_kg"] - sn.get("propellant_left_kg", math.nan)
+    print(f"{'polished - network':<{w0}}  {f(gain, '+.1f')} kg of last-stage propellant", file=file)
     print("-" * (w0 + w1 + 30), file=file)
 
 

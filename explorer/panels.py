@@ -76,7 +76,7 @@ def program_rows(result: dict | None) -> list[tuple[str, str]]:
         ("eq 9 program: V error",
          f"{_num(f.get('dV_m_s'), '.1f')} m/s ({_num(_times(f.get('dV_rel'), 100), '.2f')} %)"),
         ("eq 9 program: gamma error", f"{_num(f.get('dgamma_deg'), '.2f')} deg"),
-        ("eq 9 program: margin", f"{_num(f.get('stage2_propellant_left_kg'), '.1f')} kg stage-2 propellant left"),
+        ("eq 9 program: margin", f"{_num(f.get('propellant_left_kg'), '.1f')} kg last-stage propellant left"),
         ("eq 9 program: max pitch rate", f"{_num(f.get('max_pitch_rate_deg_s'), '.2f')} deg/s ({lim_text}); "
                                         f"step at staging {_num(f.get('staging_attitude_step_deg'), '.2f')} deg"),
     ]

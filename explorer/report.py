@@ -47,7 +47,7 @@ def _fmt(v, fmt=".2f", na="n/a"):
 def markdown_table(rows: list[dict], ref_wall: float | None) -> str:
     head = ("| method | status | flight time s | final mass kg | dV % | dgamma deg | dh m | max q kPa | max abs(q alpha) Pa rad "
             "| re-sim final dh m / dV m/s / dgamma deg | re-flown within tol | wall time s | x network-dynamic "
-            "| evaluations | stage-2 propellant left kg | propellant margin kg |")
+            "| evaluations | last-stage propellant left kg | propellant margin kg |")
     ncol = head.count("|") - 1
     lines = [head, "|" + "|".join(["---"] * ncol) + "|"]
     for r in rows:
@@ -66,7 +66,7 @@ def markdown_table(rows: list[dict], ref_wall: float | None) -> str:
             _fmt(r["reflown_within_tolerance"]),
             _fmt(r["wall_time_s"], ".2f"), _fmt(ratio, ".2f"),
             f"{_fmt(r.get('evaluations'), ',d')} {r.get('evaluations_kind', '')}",
-            _fmt(r["stage2_propellant_left_kg"], ".1f"),
+            _fmt(r["propellant_left_kg"], ".1f"),
             _fmt(r["propellant_margin_kg"], ".1f", "n/a (tolerance not met)")]) + " |")
     return "\n".join(lines)
 
@@ -304,7 +304,7 @@ def _notes(prob, entries, rows) -> list[str]:
     if co is not None and prob.model.dynamics == "rotating":
         s = co.summary
         notes.append(f"**Collocation reference (3-D, rotating Earth)**: IPOPT status `{co.status}` from the `{co.guess}` "
-                     f"initial guess; t_f = {co.t_f:.3f} s, stage-2 propellant margin {s['stage2_propellant_left_kg']:.1f} kg, "
+                     f"initial guess; t_f = {co.t_f:.3f} s, last-stage propellant margin {s['propellant_left_kg']:.1f} kg, "
                      f"inclination {_fmt(s.get('final_inclination_deg'), '.4f')} deg, launch azimuth "
                      f"{_fmt(s.get('launch_azimuth_deg'), '.4f')} deg (a decision variable). Every run: "
                      + "; ".join(f"{r.guess}: {r.status}, t_f = {r.t_f:.3f} s, {r.iterations} iterations" for r in co.runs)
@@ -315,7 +315,7 @@ def _notes(prob, entries, rows) -> list[str]:
         runs = "; ".join(f"{r.guess}: {r.status}, t_f = {r.t_f:.3f} s, {r.iterations} iterations "
                          f"({', '.join(st['status'] for st in r.stages)})" for r in co.runs)
         notes.append(f"**Collocation reference**: IPOPT status `{co.status}` (reported run: the `{co.guess}` initial "
-                     f"guess). t_f = {co.t_f:.3f} s; stage-2 propellant margin {s['stage2_propellant_left_kg']:.1f} kg "
+                     f"guess). t_f = {co.t_f:.3f} s; last-stage propellant margin {s['propellant_left_kg']:.1f} kg "
                      f"= (t2 - t_f) x mdot2 = ({prob.mission.t0 + prob.vehicle.t2:.2f} - {co.t_f:.2f}) x "
                      f"{prob.vehicle.stages[1].mass_flow:.2f} kg/s. Max |q alpha| on the mesh with the exact "
                      f"atmosphere {s['max_q_alpha']:.2f} Pa rad; re-flown {co.reflight['max_q_alpha']:.2f} Pa rad "
@@ -398,7 +398,7 @@ def write_report(prob, entries: list[dict], out: Path, args_dict: dict | None = 
           "*Re-sim* is the method's control history re-flown with solver.model.simulate (solve_ivp DOP853, rtol 1e-10) "
           "and compared at the method's own times; *re-flown within tol* applies the tolerances "
           f"(|V - V_f| <= {100 * TOL_V_REL:.1f} %, |gamma - gamma_f| <= {math.degrees(TOL_GAMMA_RAD):.1f} deg, "
-          f"|h - h_f| <= {TOL_H_M / 1e3:.0f} km) to the re-flown state. *Propellant margin* is the stage-2 propellant "
+          f"|h - h_f| <= {TOL_H_M / 1e3:.0f} km) to the re-flown state. *Propellant margin* is the last-stage propellant "
           "left when the method's own final state is within those tolerances (else n/a). Wall time is the method's "
           "own computation (network: the sweep; GA: the optimisation; collocation: building its NLPs plus the reported "
           "run's continuation and polish; the other initial guesses' times are in comparison.json), without the "

@@ -41,7 +41,7 @@ INFEASIBLE = ("Infeasible_Problem_Detected",)
 #: The network's evidence alone settles `unreachable` when the target is this many flight-path tolerances
 #: outside the envelope on both grids (no label near it): a local optimiser that fails there adds nothing.
 FAR_OUTSIDE_TOLERANCES = 5.0
-MARGIN = "stage2_propellant_left_kg"
+MARGIN = "propellant_left_kg"
 
 
 def certifiable(problem: Problem) -> str | None:
@@ -58,10 +58,32 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
           certify: bool = True, stop: Callable[[], bool] | None = None) -> Solution:
     """Solve the layered network of `problem` (solver.network.solve.solve, with its arguments), then certify
     the answer by collocation (certify=False: the network's answer only). See the module docstring."""
-    sol = network_solve(problem, on_layer, cancel, verdict=verdict, polish=polish)
+    if problem.options.objective == "max_payload":
+        sol = _max_payload(problem, on_layer, cancel, verdict, polish)
+    else:
+        sol = network_solve(problem, on_layer, cancel, verdict=verdict, polish=polish)
     if not certify or sol.status == "cancelled":
         return sol
     return certify_solution(sol, stop=stop)
+
+
+def _max_payload(problem: Problem, on_layer, cancel, verdict: bool, polish: bool) -> Solution:
+    """The network's solve at the largest upper mass that reaches the target (solver.network.payload); at the
+    problem's own upper mass when none does (its status then says why)."""
+    from .network.payload import max_payload, with_upper_mass
+    search = problem.replace(options={"objective": "min_time"})
+    inner = lambda p: network_solve(p, on_layer, cancel, verdict=verdict, polish=polish)
+    best, history = max_payload(search, inner, stop=(lambda: cancel.is_set()) if cancel is not None else None)
+    if best is None:
+        sol = network_solve(problem, on_layer, cancel, verdict=verdict, polish=polish)
+        sol.summary["max_payload"] = dict(upper_mass_kg=None, solves=len(history) + 1,
+                                          history=[dict(upper_mass_kg=u, status=st, margin_kg=m)
+                                                   for u, st, m in history])
+        return sol
+    found = best.summary["max_payload"]["upper_mass_kg"]
+    best.summary["max_payload_kg"] = found
+    return dataclasses.replace(best, problem=with_upper_mass(problem, found),
+                               message=f"largest upper mass {found:.1f} kg ({len(history)} solves); " + best.message)
 
 
 def certify_solution(sol: Solution, stop: Callable[[], bool] | None = None) -> Solution:

@@ -115,13 +115,13 @@ def method_row(prob, e: dict) -> dict:
         sol = e["solution"]
         s, r, tr = sol.summary, sol.resim, sol.trajectory
         h_f, V_f, g_f = float(tr["h"][-1]), float(tr["V"][-1]), float(tr["gamma"][-1])
-        left = s["stage2_propellant_left_kg"]
+        left = s["propellant_left_kg"]
         row.update(status=sol.status, flight_time_s=s["flight_time_s"], final_mass_kg=s["final_mass_kg"],
                    dh_m=h_f - prob.target_altitude, dV_m_s=s["dV_m_s"], dV_pct=100 * s["dV_rel"],
                    dgamma_deg=s["dgamma_deg"], max_q_kpa=s["max_q_pa"] / 1e3, max_q_alpha=s["max_q_alpha"],
                    wall_time_s=s["solve_time_s"], wall_total_s=e["wall_total_s"],
                    evaluations=s.get("arcs_evaluated"), evaluations_kind="arcs",
-                   stage2_propellant_left_kg=left)
+                   propellant_left_kg=left)
         within = within_target(prob, h_f, V_f, g_f)
     else:
         res = e["result"]
@@ -130,7 +130,7 @@ def method_row(prob, e: dict) -> dict:
         row.update(status=s["status"], flight_time_s=s["flight_time_s"], final_mass_kg=s["final_mass_kg"],
                    dh_m=s["dh_m"], dV_m_s=s["dV_m_s"], dV_pct=100 * s["dV_rel"], dgamma_deg=s["dgamma_deg"],
                    max_q_kpa=s["max_q_pa"] / 1e3, max_q_alpha=s["max_q_alpha"], wall_time_s=res.wall_time_s,
-                   wall_total_s=e["wall_total_s"], stage2_propellant_left_kg=s["stage2_propellant_left_kg"])
+                   wall_total_s=e["wall_total_s"], propellant_left_kg=s["propellant_left_kg"])
         if e["kind"] == "ga":
             row.update(evaluations=res.n_evals, evaluations_kind="flights")
         else:
@@ -139,7 +139,7 @@ def method_row(prob, e: dict) -> dict:
     row["q_alpha_limit"] = prob.constraints.q_alpha_max
     row["q_alpha_violation"] = max(row["max_q_alpha"] - prob.constraints.q_alpha_max, 0.0)
     row["within_tolerance"] = within
-    row["propellant_margin_kg"] = row["stage2_propellant_left_kg"] if within else None
+    row["propellant_margin_kg"] = row["propellant_left_kg"] if within else None
     row.update(resim_status=r.get("status"), resim_final_dh_m=r.get("final_dh_m"), resim_final_dV_m_s=r.get("final_dV_m_s"),
                resim_final_dgamma_deg=r.get("final_dgamma_deg"), resim_max_dh_m=r.get("max_dh_m"),
                resim_max_dV_m_s=r.get("max_dV_m_s"))

@@ -248,11 +248,11 @@ def test_cli_solve_polish_prints_both_margins(tmp_path, capsys):
     out = capsys.readouterr().out
     assert rc == 0
     table = out[out.index("polished (collocation)"):]
-    line = next(ln for ln in table.splitlines() if ln.startswith("stage-2 propellant left"))
+    line = next(ln for ln in table.splitlines() if ln.startswith("last-stage propellant left"))
     assert line.count(" kg") == 2, line          # the network's margin and the polished one
     assert "polished (collocation)" in out and "max |d theta/dt|" in out and "polished - network" in out
     data = json.loads((tmp_path / "polished.json").read_text())
-    assert data["guess"] == "network" and data["summary"]["stage2_propellant_left_kg"] > 0
+    assert data["guess"] == "network" and data["summary"]["propellant_left_kg"] > 0
     assert data["summary"]["max_pitch_rate_deg_s"] <= 2.0 * (1 + 1e-6)
     head = (tmp_path / "polished.csv").read_text().splitlines()[0]
     assert head.startswith("t [s],") and "theta_dot [rad/s]" in head

@@ -34,9 +34,9 @@ def test_certification_finds_the_flight_the_network_missed(default_pair):
     assert net.status == cert.status == "optimal"
     assert c["status"] == "improved" and cert.summary["source"] == "collocation" and cert.summary["certified"]
     assert c["runs"][0]["status"] in CONVERGED
-    gain = cert.summary["stage2_propellant_left_kg"] - net.summary["stage2_propellant_left_kg"]
+    gain = cert.summary["propellant_left_kg"] - net.summary["propellant_left_kg"]
     assert gain > 0.5
-    assert c["network_share"] == pytest.approx(net.summary["stage2_propellant_left_kg"] / c["collocation_margin_kg"])
+    assert c["network_share"] == pytest.approx(net.summary["propellant_left_kg"] / c["collocation_margin_kg"])
     assert _within(cert) and abs(cert.summary["final_altitude_m"] - 250e3) < 1000.0
     # The answer's re-simulation: the collocation's states against solve_ivp flying its attitude.
     assert cert.resim["reference"] == "collocation states" and abs(cert.resim["final_dV_m_s"]) < 1.0
@@ -60,7 +60,7 @@ def test_a_former_false_unreachable_is_now_optimal():
     sol = certify_solution(net)
     assert sol.status == "optimal" and sol.summary["source"] == "collocation"
     assert sol.summary["certificate"]["status"] == "found"
-    assert _within(sol) and sol.summary["stage2_propellant_left_kg"] > 150.0
+    assert _within(sol) and sol.summary["propellant_left_kg"] > 150.0
 
 
 def test_a_truly_unreachable_target_stays_unreachable():
@@ -97,7 +97,7 @@ def test_the_network_reaches_an_orbit_its_last_arcs_could_not():
     sol = network_solve(p)
     assert sol.status == "optimal" and sol.summary["reached"] and not sol.summary["refined"]
     assert "whole ascent" in sol.message and _within(sol)
-    assert sol.summary["stage2_propellant_left_kg"] >= 0.97 * 127.4
+    assert sol.summary["propellant_left_kg"] >= 0.97 * 127.4
 
 
 def test_the_polish_starts_again_from_another_label_when_the_goals_path_gives_nothing():
@@ -108,4 +108,4 @@ def test_the_polish_starts_again_from_another_label_when_the_goals_path_gives_no
     sol = network_solve(p)
     assert sol.status == "optimal" and sol.summary["polished"]
     assert "started from the top label" in sol.message
-    assert sol.summary["stage2_propellant_left_kg"] >= 0.97 * 93.6
+    assert sol.summary["propellant_left_kg"] >= 0.97 * 93.6

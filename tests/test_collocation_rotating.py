@@ -130,9 +130,9 @@ def test_from_the_network_guess_it_converges_on_the_orbit(co50, network50):
     # A local optimum from the network's guess is not worse than the network (which ends within its gamma
     # tolerance, not at gamma = 0): measured 130.4 kg on this mesh, the network 127.3 kg (119.3 before its margin
     # polish).
-    net = network50.summary["stage2_propellant_left_kg"]
+    net = network50.summary["propellant_left_kg"]
     assert co.margin_kg >= net - 1.0
-    assert co.margin_kg == pytest.approx(s["stage2_propellant_left_kg"])
+    assert co.margin_kg == pytest.approx(s["propellant_left_kg"])
     assert co.t_f == pytest.approx(s["final_time_s"])
     # The azimuth moved from the network's trimmed one by a little (the inclination is matched by it).
     assert abs(co.launch_azimuth_deg - network50.summary["launch_azimuth_deg"]) < 0.1

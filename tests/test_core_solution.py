@@ -55,7 +55,7 @@ def test_solution_content(sol):
     assert n_pts == SMALL["n"]
     for c in TRAJECTORY_COLUMNS:
         assert c in UNITS and len(sol.trajectory[c]) == n_pts, c
-    for key in ("flight_time_s", "final_mass_kg", "stage2_propellant_left_kg", "dV_m_s", "dV_rel", "dgamma_deg",
+    for key in ("flight_time_s", "final_mass_kg", "propellant_left_kg", "dV_m_s", "dV_rel", "dgamma_deg",
                 "max_q_pa", "max_q_alpha", "solve_time_s", "arcs_evaluated", "arcs_per_s", "labels_reached",
                 "counters", "mode"):
         assert key in sol.summary, key

@@ -85,7 +85,7 @@ def test_default_reaches_target(default_dynamic):
     assert abs(s["dgamma_deg"]) <= 0.5
     assert s["max_q_alpha"] <= sol.problem.constraints.q_alpha_max * (1 + 1e-9)
     assert np.all(np.abs(sol.trajectory["alpha"]) <= sol.problem.constraints.alpha_max + 1e-12)
-    assert s["stage2_propellant_left_kg"] > 0
+    assert s["propellant_left_kg"] > 0
 
 
 def test_default_pitch_rate_holds_everywhere(default_dynamic, tmp_path):

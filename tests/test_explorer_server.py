@@ -481,7 +481,7 @@ def test_fly_program_rk4_matches_solve_ivp():
     assert fa["final_V_m_s"] == pytest.approx(fb["final_V_m_s"], abs=0.05)
     assert fa["final_gamma_deg"] == pytest.approx(fb["final_gamma_deg"], abs=1e-3)
     assert fa["final_time_s"] == pytest.approx(fb["final_time_s"], abs=1e-3)
-    assert fa["stage2_propellant_left_kg"] == pytest.approx(fb["stage2_propellant_left_kg"], abs=0.05)
+    assert fa["propellant_left_kg"] == pytest.approx(fb["propellant_left_kg"], abs=0.05)
     assert fa["final_altitude_m"] == pytest.approx(prob.target_altitude, abs=1e-3)
     # eq 9 restarts at 0 at t1: the attitude steps there, doubled point, rate from the neighbours
     t1 = prob.mission.t0 + prob.vehicle.t1

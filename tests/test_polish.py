@@ -30,7 +30,7 @@ def test_the_polish_gains_margin_and_ends_on_the_orbit(pair):
     s, info = sol.summary, sol.summary["polish"]
     assert sol.status == "optimal" and plain.status == "optimal"
     assert s["polished"] and not plain.summary["polished"] and plain.summary["polish"] == {}
-    gain = s["stage2_propellant_left_kg"] - plain.summary["stage2_propellant_left_kg"]
+    gain = s["propellant_left_kg"] - plain.summary["propellant_left_kg"]
     assert gain == pytest.approx(info["gain_kg"], abs=1e-6) and gain > 20.0
     # The end is the speed event, on the target altitude with the target flight-path angle.
     mi = sol.problem.mission
@@ -62,8 +62,8 @@ def test_the_polish_is_off_in_evidence_solves_and_never_loses_margin():
     q = default_problem(dynamic={**DynamicModel.interactive["dynamic"], "polish_knots": 8}, options={"resimulate": False})
     a, b = solve(q), solve(q.replace(dynamic={"polish_knots": 0}))
     assert a.status == b.status == "optimal"
-    assert a.summary["stage2_propellant_left_kg"] >= b.summary["stage2_propellant_left_kg"]
-    assert a.summary["polished"] == (a.summary["stage2_propellant_left_kg"] > b.summary["stage2_propellant_left_kg"])
+    assert a.summary["propellant_left_kg"] >= b.summary["propellant_left_kg"]
+    assert a.summary["polished"] == (a.summary["propellant_left_kg"] > b.summary["propellant_left_kg"])
 
 
 def test_a_pending_polish_done_later_is_the_inline_one(pair):
@@ -73,11 +73,11 @@ def test_a_pending_polish_done_later_is_the_inline_one(pair):
     sol, plain = pair
     first = solve(sol.problem, polish=False)
     assert first.summary["polish"] == {"status": "pending"} and not first.summary["polished"]
-    assert first.summary["stage2_propellant_left_kg"] == pytest.approx(plain.summary["stage2_propellant_left_kg"], abs=1e-9)
+    assert first.summary["propellant_left_kg"] == pytest.approx(plain.summary["propellant_left_kg"], abs=1e-9)
     assert ("margin polish", "pending") in summary_rows(first)
     later = polish_solution(first)
     assert later.pending_polish is None and later.summary["polished"]
-    assert later.summary["stage2_propellant_left_kg"] == pytest.approx(sol.summary["stage2_propellant_left_kg"], abs=1e-9)
+    assert later.summary["propellant_left_kg"] == pytest.approx(sol.summary["propellant_left_kg"], abs=1e-9)
     assert np.array_equal(later.trajectory["t"], sol.trajectory["t"])
     assert later.resim["status"] == "ok" and later.resim["final_dV_m_s"] == pytest.approx(sol.resim["final_dV_m_s"], abs=1e-9)
     assert polish_solution(later) is later and polish_solution(plain) is plain

@@ -17,7 +17,7 @@ from solver.model.trajectory import ROTATING_EXTRA_COLUMNS, TRAJECTORY_COLUMNS
 DEG = math.pi / 180.0
 SMALL = dict(layers=30, gamma_bins=64, n_controls=7, max_labels=100, dt_max=0.75, dt_max_high=4.0)
 KEYS = ("final_inclination_deg", "launch_azimuth_deg", "final_V_inertial_m_s", "final_V_relative_m_s",
-        "stage2_propellant_left_kg", "dV_rel", "dgamma_deg", "max_pitch_rate_deg_s", "solve_time_s")
+        "propellant_left_kg", "dV_rel", "dgamma_deg", "max_pitch_rate_deg_s", "solve_time_s")
 
 # The 3-D collocation optimum of rotating_example.toml at 50 deg (solver.baselines.collocation_rotating seeded by the
 # documented grid's answer; `python bench/rotating_bench.py --collocation --inclinations 50`): a fixed reference, so
@@ -73,7 +73,7 @@ def test_due_east_ends_optimal_or_unreachable_with_a_verdict(due_east):
     # Due east the inertial speed exceeds the relative one by about the pad's 381 m/s.
     assert 300 < s["final_V_inertial_m_s"] - s["final_V_relative_m_s"] < 450
     assert abs(s["inclination_error_deg"]) < 0.05 and s["launch_azimuth_deg"] == pytest.approx(90.0, abs=1e-9)
-    assert s["stage2_propellant_left_kg"] > 0
+    assert s["propellant_left_kg"] > 0
 
 
 def test_the_trajectory_keeps_the_pitch_rate_limit_and_starts_at_rest(due_east):
@@ -129,7 +129,7 @@ def test_omega_zero_matches_the_planar_network():
     assert np.max(np.abs(ta["V"] - tb["V"])) < 0.2
     assert np.max(np.abs(ta["gamma"] - tb["gamma"])) < 1e-5
     assert np.max(np.abs(ta["h"] - tb["h"])) < 1.0
-    assert b.summary["stage2_propellant_left_kg"] == pytest.approx(a.summary["stage2_propellant_left_kg"], abs=0.5)
+    assert b.summary["propellant_left_kg"] == pytest.approx(a.summary["propellant_left_kg"], abs=0.5)
     assert abs(b.summary["inclination_error_deg"]) < 1e-6 and b.summary["max_sideslip_deg"] < 1e-8
 
 
@@ -177,7 +177,7 @@ def test_every_inclination_is_optimal_and_the_margin_falls_with_it():
         assert sol.status == "optimal", (inc, sol.message)
         assert abs(s["dV_rel"]) <= 0.005 and abs(s["dgamma_deg"]) <= 0.5
         assert abs(s["inclination_error_deg"]) <= 0.1
-        margins.append(s["stage2_propellant_left_kg"])
+        margins.append(s["propellant_left_kg"])
     assert all(a > b for a, b in zip(margins, margins[1:])), margins
 
 
@@ -201,11 +201,11 @@ def test_the_two_stage_polish_and_its_stop():
     assert first.status == "optimal" and first.summary["polish"] == {"status": "pending"}
     stopped = polish_solution(first, stop=lambda: True)
     assert not stopped.summary["polished"] and stopped.pending_polish is None
-    assert stopped.summary["stage2_propellant_left_kg"] == first.summary["stage2_propellant_left_kg"]
+    assert stopped.summary["propellant_left_kg"] == first.summary["propellant_left_kg"]
     done = polish_solution(first)
     info = done.summary["polish"]
     assert done.summary["polished"] and info["fine_knots"] == 2 * info["knots"]
-    assert done.summary["stage2_propellant_left_kg"] > first.summary["stage2_propellant_left_kg"]
+    assert done.summary["propellant_left_kg"] > first.summary["propellant_left_kg"]
     assert abs(done.summary["dV_rel"]) < 1e-5 and abs(done.summary["dgamma_deg"]) <= 0.02 * 0.5
     assert abs(done.summary["inclination_error_deg"]) <= 0.1
 
@@ -221,5 +221,5 @@ def test_the_3d_polish_search_comes_near_the_collocation_optimum():
     p = p.replace(dynamic=dict(RotatingModel.interactive["dynamic"]), options={"resimulate": False})
     done = polish_solution(solve(p, polish=False))
     assert done.status == "optimal" and done.summary["polished"]
-    assert done.summary["stage2_propellant_left_kg"] >= 0.97 * ref
+    assert done.summary["propellant_left_kg"] >= 0.97 * ref
     assert abs(done.summary["dgamma_deg"]) <= 0.02 * 0.5 and abs(done.summary["inclination_error_deg"]) <= 0.1

@@ -231,7 +231,7 @@ def test_table_and_report(reference):
     t = res.table
     assert t.num_rows == N_SAMPLES and t.column("sample_id").to_pylist() == list(range(N_SAMPLES))
     assert {"vehicle.upper_mass", "stage.2.vacuum_isp", "stage.1.inert_mass", "status", "message",
-            "stage2_propellant_left_kg", "flight_time_s", "dV_rel", "dgamma_deg", "max_q_pa", "max_q_alpha",
+            "propellant_left_kg", "flight_time_s", "dV_rel", "dgamma_deg", "max_q_pa", "max_q_alpha",
             "max_pitch_rate_deg_s", "solve_time_s", "envelope_inside", "binding", "resim_final_dh_m"} <= set(t.column_names)
     assert set(t.column("status").to_pylist()) <= {"optimal", "tolerance_not_met", "infeasible"}
     assert t.column("status").to_pylist().count("optimal") >= N_SAMPLES // 2

@@ -67,7 +67,7 @@ def test_three_stage_vehicle_with_a_coast_compiles_and_flies():
 def test_three_stage_solve_reaches_orbit_and_its_re_simulation_agrees():
     s = solve(load_problem(THREE_STAGE), certify=False)
     assert s.status == "optimal", s.message
-    assert s.summary["stage2_propellant_left_kg"] > 100.0          # the kick motor's propellant left
+    assert s.summary["propellant_left_kg"] > 100.0          # the kick motor's propellant left
     assert abs(s.resim["final_dm_kg"]) < 1e-6 and abs(s.resim["final_dh_m"]) < 1.0
     cert = solve(load_problem(THREE_STAGE)).summary["certificate"]
     assert cert["status"] == "not run" and "two burn phases" in cert["reason"]
@@ -241,13 +241,26 @@ def test_a_solution_file_written_before_phases_and_elliptic_targets_still_loads(
     for st in veh["stages"]:
         del st["coast_before"]
     mission["gamma_f"] = mission.pop("flight_path_angle")
+    d["summary"]["stage2_propellant_left_kg"] = d["summary"].pop("propellant_left_kg")
+    del d["summary"]["propellant_stage"]
     for k in ("perigee_altitude", "apogee_altitude", "semi_major_axis", "eccentricity", "raan",
               "argument_of_perigee"):
         del mission[k]
     path.write_text(json.dumps(d))
     old = Solution.load(path)
     assert old.problem.vehicle == s.problem.vehicle and old.problem.mission == s.problem.mission
-    assert old.summary["stage2_propellant_left_kg"] == s.summary["stage2_propellant_left_kg"]
+    assert old.summary["propellant_left_kg"] == s.summary["propellant_left_kg"]
+
+
+def test_a_study_table_written_before_the_margin_was_renamed_still_loads(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from solver.study.store import PARQUET, finished_rows, read_table
+    pq.write_table(pa.table({"sample_id": [1, 2], "status": ["optimal", "unreachable"],
+                             "stage2_propellant_left_kg": [171.4, None]}), tmp_path / PARQUET)
+    assert read_table(tmp_path).column("propellant_left_kg").to_pylist() == [171.4, None]
+    assert finished_rows(tmp_path)[1]["propellant_left_kg"] == 171.4
 
 
 # ------------------------------------------------------------------------------------------------ elliptic targets
@@ -318,3 +331,20 @@ def test_the_network_refuses_an_orientation_it_does_not_fly_to():
     p = elliptic(final__perigee_altitude=200e3, final__apogee_altitude=600e3, final__raan=270.0)
     with pytest.raises(ProblemError, match=r"^final.raan: must be off for the network"):
         solve(p, certify=False)
+
+
+# ------------------------------------------------------------------------------------------------ objectives
+
+def test_max_payload_finds_the_upper_mass_that_uses_the_last_propellant():
+    p = default_problem(dynamic={"layers": 40}, options={"objective": "max_payload"})
+    s = solve(p, certify=False)
+    info = s.summary["max_payload"]
+    found = s.summary["max_payload_kg"]
+    assert s.status == "optimal" and s.problem.vehicle.upper_mass == found == info["upper_mass_kg"]
+    assert s.problem.options.objective == "max_payload"
+    assert 0.0 < s.summary["propellant_left_kg"] <= 5.0          # within the search's stop of the edge
+    # just above it the same grid reaches the target with nothing left, or not at all
+    over = [h for h in info["history"] if h["upper_mass_kg"] > found]
+    assert over and all(h["margin_kg"] in (None, 0.0) for h in over)
+    base = solve(default_problem(dynamic={"layers": 40}), certify=False).summary["propellant_left_kg"]
+    assert found > p.vehicle.upper_mass + 0.8 * base          # most of the margin became payload

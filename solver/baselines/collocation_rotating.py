@@ -6,7 +6,7 @@ phases split at staging (stage 1 over [t0, t1], its inert mass dropped at t1, st
 Legendre-Gauss-Radau collocation of degree 3 on each interval, the pitch attitude theta a state and its rate
 the control (constant on an interval, |rate| <= constraints.pitch_rate_max, unbounded when None), q*alpha
 continuation on smooth B-spline aero, then a polish on the exact bilinear tables; minimum t_f (= maximum
-stage-2 propellant left). What is the rotating model's (solver.model.rotating_eom):
+last-stage propellant left). What is the rotating model's (solver.model.rotating_eom):
 - the states are the ECI position r (3) and velocity v (3), the mass and theta: inverse-square gravity (+ J2
   with model.j2), the aerodynamics on v_rel = v - omega_E z x r with the atmosphere turning with the Earth,
   the thrust with back-pressure along the body axis b = sin(theta) u + cos(theta) e in the Earth-fixed launch
@@ -86,7 +86,7 @@ POLISH_IPOPT_OPTIONS_ROTATING = dict(POLISH_IPOPT_OPTIONS, **{
 class RotatingCollocationResult(CollocationResult):
     """CollocationResult of the rotating model (formulation "attitude"); `alpha` is the pitch angle of attack
     in the launch plane at the knots, and the trajectory has the network's rotating columns."""
-    margin_kg: float = math.nan             #: stage-2 propellant left at t_f (kg)
+    margin_kg: float = math.nan             #: last-stage propellant left at t_f (kg)
     launch_azimuth_deg: float = math.nan    #: the Earth-fixed launch plane's azimuth flown
     final_inclination_deg: float = math.nan
     azimuth_free: bool = True               #: the azimuth was a decision variable
@@ -583,7 +583,7 @@ def _finish(nlp: _RotatingNLP, best: CollocationRun, runs: list, t_build: float,
         total_wall_time_s=t_total, build_time_s=t_build, iterations=best.iterations, n_intervals=tuple(nlp.n),
         runs=runs, summary=summ, trajectory=traj, knots=knots, alpha=alpha_knots, resim=resim, reflight=refl,
         reflight_trajectory=refl_traj, model_check=check, formulation="attitude", theta=theta_knots, pitch_rate=rates,
-        margin_kg=summ["stage2_propellant_left_kg"], launch_azimuth_deg=summ["launch_azimuth_deg"],
+        margin_kg=summ["propellant_left_kg"], launch_azimuth_deg=summ["launch_azimuth_deg"],
         final_inclination_deg=summ["final_inclination_deg"], azimuth_free=nlp.az_free)
 
 

@@ -10,7 +10,7 @@ from ..model.params import pack
 from ..model.physics import event_times
 from ..model.problem import Problem
 from ..model.simulate import divergence, flight_arrays, fly
-from ..model.trajectory import build_trajectory, stage2_propellant_left
+from ..model.trajectory import build_trajectory, propellant_left
 
 
 def within_target(problem: Problem, h: float, V: float, gamma: float) -> bool:
@@ -37,7 +37,7 @@ def terminal_summary(problem: Problem, traj: dict) -> dict:
     """Flight time, final mass, terminal errors, max q, max |q alpha|, max |d theta/dt|, propellant left and margin."""
     mi = problem.mission
     t_f, m_f, V_f, g_f, h_f = (float(traj[k][-1]) for k in ("t", "m", "V", "gamma", "h"))
-    left = stage2_propellant_left(problem, pack(problem)[0], t_f, m_f)
+    left = propellant_left(problem, pack(problem)[0], t_f, m_f)
     within = within_target(problem, h_f, V_f, g_f)
     qa = np.abs(np.asarray(traj["q_alpha"]))
     return dict(flight_time_s=t_f - float(traj["t"][0]), final_time_s=t_f, final_mass_kg=m_f, final_altitude_m=h_f,
@@ -47,7 +47,7 @@ def terminal_summary(problem: Problem, traj: dict) -> dict:
                 q_alpha_limit=problem.constraints.q_alpha_max,
                 q_alpha_violation=float(max(np.max(qa) - problem.constraints.q_alpha_max, 0.0)),
                 max_abs_alpha_deg=float(np.degrees(np.max(np.abs(traj["alpha"])))),
-                stage2_propellant_left_kg=left, within_tolerance=within,
+                propellant_left_kg=left, within_tolerance=within,
                 propellant_margin_kg=left if within else None,
                 downrange_m=float(traj["downrange"][-1]),
                 max_pitch_rate_deg_s=math.degrees(float(np.max(np.abs(traj["theta_dot"])))) if "theta_dot" in traj

@@ -177,7 +177,7 @@ def fly_program(problem: Problem, method: str = "rk4", step_s: float | None = No
       trajectory  the reported columns (solver.model.trajectory.TRAJECTORY_COLUMNS, incl. theta and
                   theta_dot). t1 appears twice, before and after staging: eq 9 restarts at 0 with A2 there,
                   so the attitude steps in an instant (theta_dot there is the neighbouring steps' rate)
-      figures     terminal_figures (dV_m_s, dgamma_deg, stage2_propellant_left_kg, max_pitch_rate_deg_s, ...)
+      figures     terminal_figures (dV_m_s, dgamma_deg, propellant_left_kg, max_pitch_rate_deg_s, ...)
                   plus staging_attitude_step_deg (theta after minus before t1, deg; 0 when t1 is not reached)
       wall_time_s the computation's wall time
     """

@@ -19,7 +19,7 @@ from .rotating_eom import (CTL_ALPHA, CTL_ALPHA_SAT, CTL_THETA, D_ALPHA, D_ALPHA
                            D_MACH, D_Q, D_SIDESLIP, D_THETA, D_THRUST, D_VREL, diagnostics, rhs)
 from .schema import ProblemError
 from .simulate import PiecewiseAlpha, PiecewiseAttitude, ProgramAlpha, divergence, integrate_segments
-from .trajectory import pitch_rate, stage2_propellant_left
+from .trajectory import pitch_rate, propellant_left
 
 RTOL = 1e-10
 ATOL = np.array([1e-5, 1e-5, 1e-5, 1e-8, 1e-8, 1e-8, 1e-7])   # r m, v m/s, m kg
@@ -255,7 +255,7 @@ def rotating_figures(problem: Problem, fl: dict, P) -> dict:
     t_f, m_f = float(fl["t"][-1]), float(fl["m"][-1])
     deg = math.degrees
     return dict(flight_time_s=t_f - float(fl["t"][0]), final_time_s=t_f, final_mass_kg=m_f,
-                stage2_propellant_left_kg=stage2_propellant_left(problem, P, t_f, m_f),
+                propellant_left_kg=propellant_left(problem, P, t_f, m_f),
                 final_altitude_m=float(fl["h"][-1]), final_V_inertial_m_s=float(fl["V_inertial"][-1]),
                 final_V_relative_m_s=float(fl["V_relative"][-1]),
                 final_gamma_inertial_deg=deg(fl["gamma_inertial"][-1]), dV_rel=float(fl["V_inertial"][-1] / mi.v_f - 1),

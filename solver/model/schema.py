@@ -435,8 +435,8 @@ SPECS: tuple[Spec, ...] = (
     _b("options.resimulate", "options", "resimulate", "re-simulate", "re-fly the result with solve_ivp"),
     _c("options.objective", "options", "objective", OBJECTIVES, "objective",
        "min_time: reach the target soonest, which with the last stage burning at constant flow to a free cutoff "
-       "is max_final_mass (the network's label cost); max_payload: the largest upper mass that reaches the target "
-       "(the multi-phase collocation)"),
+       "is max_final_mass (the network's label cost); max_payload: the largest upper mass that reaches the target, "
+       "searched by whole solves"),
     _c("options.paper_cost", "options", "paper_cost", PAPER_COSTS, "paper cost",
        "paper mode: eq 26 with |errors|, as printed (signed), or the chord-length test cost"),
     # [data]

@@ -64,7 +64,7 @@ def pitch_rate(t, theta) -> np.ndarray:
     return np.append(rate, rate[-1])
 
 
-def stage2_propellant_left(problem: Problem, P, t_f: float, m_f: float) -> float:
+def propellant_left(problem: Problem, P, t_f: float, m_f: float) -> float:
     """The last stage's propellant (kg) left at t_f with mass m_f (all of it before that stage ignites)."""
     v = problem.vehicle
     if t_f <= problem.mission.t0 + v.last_ignition:
@@ -73,13 +73,15 @@ def stage2_propellant_left(problem: Problem, P, t_f: float, m_f: float) -> float
 
 
 def terminal_figures(problem: Problem, traj: dict, P) -> dict:
-    """Flight time, final state, terminal errors, max q and |q alpha|, stage-2 propellant left."""
+    """Flight time, final state, terminal errors, max q and |q alpha|, the last stage's propellant left (and its
+    number, propellant_stage)."""
     mi = problem.mission
     t_f, m_f, V_f, g_f = traj["t"][-1], traj["m"][-1], traj["V"][-1], traj["gamma"][-1]
-    left = stage2_propellant_left(problem, P, t_f, m_f)
+    left = propellant_left(problem, P, t_f, m_f)
     return dict(flight_time_s=float(t_f - traj["t"][0]), final_time_s=float(t_f), final_mass_kg=float(m_f),
                 final_altitude_m=float(traj["h"][-1]), final_V_m_s=float(V_f), final_gamma_deg=math.degrees(g_f),
-                stage2_propellant_left_kg=float(left), dV_m_s=float(V_f - mi.v_f), dV_rel=float((V_f - mi.v_f) / mi.v_f),
+                propellant_left_kg=float(left), propellant_stage=len(problem.vehicle.stages),
+                dV_m_s=float(V_f - mi.v_f), dV_rel=float((V_f - mi.v_f) / mi.v_f),
                 dgamma_deg=math.degrees(g_f - mi.gamma_f), max_q_pa=float(np.max(traj["q"])),
                 max_q_alpha=float(np.max(np.abs(traj["q_alpha"]))), q_alpha_limit=problem.constraints.q_alpha_max,
                 downrange_m=float(traj["downrange"][-1]),

@@ -97,6 +97,10 @@ def trajectory_csv(traj: dict) -> str:
     return buf.getvalue()
 
 
+#: Summary keys of older files, by their current name (the last stage's margin was stage 2's when every vehicle had two).
+RENAMED = {"stage2_propellant_left_kg": "propellant_left_kg"}
+
+
 @dataclass(frozen=True, eq=False)
 class Solution:
     """A solve's result. Arrays are per waypoint (trajectory) or per layer and label (fields)."""
@@ -160,7 +164,7 @@ class Solution:
     @staticmethod
     def _from_meta(meta: dict, trajectory: dict, **arrays) -> "Solution":
         prob = Problem.from_dict(meta["problem"])
-        fix = lambda d: {k: (math.nan if v is None else v) for k, v in d.items()}
+        fix = lambda d: {RENAMED.get(k, k): (math.nan if v is None else v) for k, v in d.items()}
         return Solution(problem=prob, status=meta["status"], message=meta["message"], trajectory=trajectory,
                         summary=fix(meta["summary"]), resim=fix(meta.get("resim", {})),
                         verdict=meta.get("verdict") or {}, **arrays)
@@ -204,6 +208,12 @@ class Solution:
         if flight:
             sol.resim["flight"] = flight
         return sol
+
+
+def _propellant_label(problem) -> str:
+    """"propellant left" with the stage it is in: the last, by number and name."""
+    st = problem.vehicle.stages
+    return f"propellant left (stage {len(st)}, {st[-1].name})"
 
 
 def _polish_row(s: dict) -> list[tuple[str, str]]:
@@ -268,7 +278,7 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
         ("flight time", f(s.get("flight_time_s"), ".2f") + " s"),
         ("final altitude", f(s.get("final_altitude_m", math.nan) / 1e3, ".3f") + " km"),
         ("final mass", f(s.get("final_mass_kg"), ".1f") + " kg"),
-        ("stage-2 propellant left", f(s.get("stage2_propellant_left_kg"), ".1f") + " kg"),
+        (_propellant_label(sol.problem), f(s.get("propellant_left_kg"), ".1f") + " kg"),
         *_polish_row(s),
         *_certificate_rows(s),
         ("V error (V - V_f)", f(s.get("dV_m_s"), ".1f") + " m/s (" + f(100 * s.get("dV_rel", math.nan), ".3f") + " %)"),

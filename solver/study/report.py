@@ -19,10 +19,10 @@ from .spec import StudySpec
 
 CONFIDENCE = 0.90
 REACHED = "optimal"          # the status of a sample that reaches the target orbit within the tolerances
-MARGIN = "stage2_propellant_left_kg"
+MARGIN = "propellant_left_kg"
 #: (column, label, unit, format) of the dispersion tables and histograms.
 METRICS = (
-    (MARGIN, "margin (stage-2 propellant left)", "kg", ".1f"),
+    (MARGIN, "margin (last-stage propellant left)", "kg", ".1f"),
     ("flight_time_s", "flight time", "s", ".2f"),
     ("max_q_alpha", "max |q alpha|", "Pa rad", ".0f"),
     ("max_q_pa", "max q", "Pa", ".0f"),
@@ -234,7 +234,7 @@ def _trade_plot(path: Path, spec: StudySpec, points, by_point) -> Path:
     if not numeric:
         ax.set_xticks(xs_all, [str(x) for x in first.values])
     ax.set_xlabel(_key_label(first.key))
-    ax.set_ylabel("margin: stage-2 propellant left (kg)")
+    ax.set_ylabel("margin: last-stage propellant left (kg)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, title=(", ".join(v.key for v in rest) or None), title_fontsize=8)
     ax.set_title(f"{spec.name}: margin against {first.key}")

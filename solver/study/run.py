@@ -59,7 +59,7 @@ def solution_row(sol) -> dict:
     s, r, v = sol.summary, sol.resim or {}, sol.verdict or {}
     env = v.get("envelope") or {}
     return dict(status=sol.status, message=_short(sol.message),
-                stage2_propellant_left_kg=s.get("stage2_propellant_left_kg"), final_mass_kg=s.get("final_mass_kg"),
+                propellant_left_kg=s.get("propellant_left_kg"), final_mass_kg=s.get("final_mass_kg"),
                 flight_time_s=s.get("flight_time_s"), dV_rel=s.get("dV_rel"), dgamma_deg=s.get("dgamma_deg"),
                 max_q_pa=s.get("max_q_pa"), max_q_alpha=s.get("max_q_alpha"),
                 max_pitch_rate_deg_s=s.get("max_pitch_rate_deg_s"), refined=bool(s.get("refined", False)),

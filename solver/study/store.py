@@ -23,7 +23,7 @@ import pyarrow.parquet as pq
 
 from ..model import schema
 from ..model.files import FileError, decode, parse_json, read_text
-from ..network.solution import atomic_write, jsonable, write_atomically
+from ..network.solution import RENAMED, atomic_write, jsonable, write_atomically
 from .spec import StudyError, StudySpec
 
 PARQUET, CSV, JOURNAL, META = "results.parquet", "results.csv", "results.journal.jsonl", "study.json"
@@ -36,7 +36,7 @@ TASK_FAILED = "task failed"
 RESULT_COLUMNS: tuple[tuple[str, pa.DataType], ...] = (
     ("status", pa.string()),                     # a Solution status, or "invalid" / "error"
     ("message", pa.string()),
-    ("stage2_propellant_left_kg", pa.float64()),  # the margin
+    ("propellant_left_kg", pa.float64()),  # the margin
     ("final_mass_kg", pa.float64()),
     ("flight_time_s", pa.float64()),
     ("dV_rel", pa.float64()),
@@ -196,7 +196,7 @@ def finished_rows(out_dir: str | Path) -> dict[int, dict]:
     """{sample id: row} of every finished sample in a study folder: the parquet's rows and the journal's."""
     out, rows = Path(out_dir), {}
     if (out / PARQUET).exists():
-        for i, r in enumerate(pq.read_table(out / PARQUET).to_pylist(), 1):
+        for i, r in enumerate(read_table(out).to_pylist(), 1):
             rows[_sample_id(r, f"{out / PARQUET}, row {i}")] = r
     journal = out / JOURNAL
     if journal.exists():
@@ -208,10 +208,12 @@ def finished_rows(out_dir: str | Path) -> dict[int, dict]:
             except FileError:      # a line cut off by a kill: its samples run again
                 continue
             for r in batch if isinstance(batch, list) else [batch]:
+                r = {RENAMED.get(k, k): v for k, v in r.items()} if isinstance(r, dict) else r
                 rows[_sample_id(r, f"{journal}, line {i}")] = r
     return rows
 
 
 def read_table(out_dir: str | Path) -> pa.Table:
-    """results.parquet of a study folder."""
-    return pq.read_table(Path(out_dir) / PARQUET)
+    """results.parquet of a study folder, its columns under their current names (RENAMED)."""
+    t = pq.read_table(Path(out_dir) / PARQUET)
+    return t.rename_columns([RENAMED.get(c, c) for c in t.column_names])

@@ -54,9 +54,6 @@ def check_network_target(problem: Problem) -> None:
     if mi.insertion != "altitude":
         raise ProblemError("final.insertion", "'altitude' for the network, whose top layer is final.altitude "
                            "(solver.baselines.collocation_phases takes 'free')", mi.insertion)
-    if problem.options.objective == "max_payload":
-        raise ProblemError("options.objective", "'min_time' or 'max_final_mass' for the network "
-                           "(solver.baselines.collocation_phases takes 'max_payload')", problem.options.objective)
     for key, value in (("final.raan", mi.raan), ("final.argument_of_perigee", mi.argument_of_perigee)):
         if value is not None:
             raise ProblemError(key, "off for the network, which targets the insertion altitude, speed, flight-path "

@@ -444,7 +444,7 @@ class DynamicModel(ArcModel):
         return DynamicModel.polish(self, states, reach=True) if self.polishes(self.problem) else None
 
     def polish(self, states: np.ndarray, stop=None, reach: bool = False):
-        """Margin polish of an optimal path (solver.network.modes.polish): the largest stage-2 propellant margin,
+        """Margin polish of an optimal path (solver.network.modes.polish): the largest last-stage propellant margin,
         ending exactly on the orbit.
 
         The top layer is met tangentially (gamma_f = 0 at h_f), where the arrival time is ill-conditioned in the

@@ -2,7 +2,7 @@
 
 An optimal path's commands get a smooth correction alpha_k + sum_i c_i phi_i(t_k) (hat functions phi_i evenly
 spaced in time over the arcs after the vertical rise); the model flies it to the speed event V = V_f (not the
-tangent top layer) and SLSQP minimises that end time, i.e. maximises the stage-2 propellant left, subject to
+tangent top layer) and SLSQP minimises that end time, i.e. maximises the last-stage propellant left, subject to
 h = h_f and gamma = gamma_f there. Over the rotating Earth a second stage (finer_stage) corrects the result again
 on twice the knots, evenly spaced in arcs, with trust-constr; both stages there search weights scaled by their
 effect on the end conditions. The model supplies the flight; this module the bases and the search.

@@ -128,9 +128,25 @@ PANELS = (("h", "altitude h [km]", lambda tr: tr["h"] / 1e3, "Figure 2: altitude
 FILE_PANELS = ("h", "V", "m", "alpha", "q_alpha", "theta", "theta_dot")   # each also in a file of its own
 
 
+def staging_marks(prob) -> list[tuple[float, str]]:
+    """(time s, label) of each staging event of the vehicle's phase table: what leaves there, an ignition after a
+    coast, or the last burnout."""
+    out = []
+    phases = prob.vehicle.phases
+    for k, ph in enumerate(phases):
+        if k == len(phases) - 1:
+            label = "burnout"
+        elif ph.jettisoned:
+            label = " + ".join(ph.jettisoned) + " off"
+        elif ph.coast:
+            label = f"stage {phases[k + 1].stage} ignition"
+        else:
+            label = "event"
+        out.append((prob.mission.t0 + ph.t_end, label))
+    return out
+
+
 def _draw(ax, key, ylabel, fn, title, prob, curves, lim):
-    t1 = prob.mission.t0 + prob.vehicle.t1
-    t2 = prob.mission.t0 + prob.vehicle.t2
     for lab, tr, _ in curves:
         t = np.asarray(tr["t"])
         y = np.asarray(fn(tr), float)
@@ -143,9 +159,10 @@ def _draw(ax, key, ylabel, fn, title, prob, curves, lim):
         else:
             ax.plot(t, y, STYLES.get(lab, "-"), color=COLORS.get(lab), lw=1.6 if lab != "collocation" else 2.0,
                     marker="." if lab == "network-paper" else None, ms=4, label=label)
-    for tt, name in ((t1, "t1"), (t2, "t2")):
+    for tt, name in staging_marks(prob):
         ax.axvline(tt, color="0.6", lw=0.8, ls="-.")
-        ax.text(tt, 1.0, f" {name}", transform=ax.get_xaxis_transform(), va="top", fontsize=7, color="0.4")
+        ax.text(tt, 1.0, f" {name}", transform=ax.get_xaxis_transform(), va="top", ha="left", rotation=90,
+                fontsize=6, color="0.4")
     if key == "q_alpha":
         for s in (1, -1):
             ax.axhline(s * prob.constraints.q_alpha_max, color="tab:green", lw=1.0, ls="--")

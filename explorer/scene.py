@@ -114,6 +114,27 @@ def ring(normal, radius: float, n: int = 361) -> np.ndarray:
     return radius * (np.cos(u)[:, None] * node + np.sin(u)[:, None] * ahead)
 
 
+#: rad, the range angle past the launch where the planar scene puts an elliptic target's insertion point (the flight
+#: sets the real one; the default problem's ends about 20 deg downrange)
+ELLIPSE_INSERTION_RANGE_RAD = math.radians(20.0)
+
+
+def orbit_radii(mission, angle_from_perigee) -> np.ndarray:
+    """m, the target orbit's radius at angles from its perigee (a circle for a circular target)."""
+    a, e = mission.orbit_a, mission.orbit_e
+    return a * (1.0 - e * e) / (1.0 + e * np.cos(np.asarray(angle_from_perigee, float)))
+
+
+def insertion_anomaly(mission) -> float:
+    """rad, the target orbit's true anomaly at the insertion radius R0 + h_f (climbing; 0 for a circle)."""
+    if not mission.elliptic:
+        return 0.0
+    a, e, r = mission.orbit_a, mission.orbit_e, mission.R0 + mission.h_f
+    c = (a * (1.0 - e * e) / r - 1.0) / e
+    nu = math.acos(min(1.0, max(-1.0, c)))
+    return nu if mission.gamma_f >= 0 else -nu
+
+
 def orbit_normal(inclination: float, raan: float) -> np.ndarray:
     """The unit angular-momentum vector of an orbit (ECI): (sin i sin RAAN, -sin i cos RAAN, cos i)."""
     si = math.sin(inclination)
@@ -467,7 +488,10 @@ class SceneView:
             where = f"launch site {abs(lat):.1f} deg {'N' if lat >= 0 else 'S'}, {abs(lon):.1f} deg {'E' if lon >= 0 else 'W'}"
             self.track.colors = np.asarray((255, 255, 255) if self.rot is None else LAUNCH_PLANE, np.uint8)
             if self.rot is None:
-                self.orbit.points = polyline(pl.xyz(np.full_like(th, mi.R0 + h_f), th, k))
+                # An elliptic target: its insertion point downrange, its perigee behind by the insertion anomaly.
+                th_p = ELLIPSE_INSERTION_RANGE_RAD - insertion_anomaly(mi) if mi.elliptic else 0.0
+                radii = orbit_radii(mi, th - th_p) if mi.elliptic else np.full_like(th, mi.R0 + h_f)
+                self.orbit.points = polyline(pl.xyz(radii, th, k))
                 self.orbit.colors = np.asarray(ORBIT, np.uint8)
                 self.site_label.text = f"{where}; azimuth {math.degrees(mi.azimuth):.0f} deg"
                 self.ground_track.visible = self.orbit_label.visible = False
@@ -486,9 +510,16 @@ class SceneView:
         if ro is None:
             return
         raan = self._raan[1] if self._raan is not None and self._raan[0] == self._key else None
+        if raan is None and mi.raan is not None:
+            raan = mi.raan
         normal = ro.predicted_normal if raan is None else orbit_normal(ro.inclination, raan)
         R = mi.R0 + self.k * self.problem.target_altitude
         pts = ring(normal, R)
+        if mi.elliptic:   # the ring's points are at arguments of latitude u from the node: r(u - argp)
+            u = np.linspace(0.0, 2 * math.pi, len(pts))
+            argp = mi.argument_of_perigee if mi.argument_of_perigee is not None else 0.0
+            pts = pts / np.linalg.norm(pts, axis=1)[:, None] * (mi.R0 + self.k * (orbit_radii(mi, u - argp)
+                                                                                   - mi.R0))[:, None]
         self.orbit.points = polyline(pts.astype(np.float32))
         self.orbit.colors = np.asarray(ORBIT_RING, np.uint8)
         # The name sits a little ahead of the flight's end (or of the site) along the ring.
@@ -497,8 +528,12 @@ class SceneView:
         i = int(np.argmax(pts @ ref))
         self.orbit_label.position = tuple(pts[(i - ROT_LABEL_BACK) % (len(pts) - 1)])
         node = "" if raan is None else f", node {math.degrees(raan):.1f} deg"
-        self.orbit_label.text = (f"target orbit: {self.problem.target_altitude / 1e3:.0f} km, "
-                                 f"i = {math.degrees(ro.inclination):.1f} deg{node}")
+        if mi.elliptic:
+            r_p, r_a = mi.orbit_radii
+            size = f"{(r_p - mi.R0) / 1e3:.0f} x {(r_a - mi.R0) / 1e3:.0f} km"
+        else:
+            size = f"{self.problem.target_altitude / 1e3:.0f} km"
+        self.orbit_label.text = f"target orbit: {size}, i = {math.degrees(ro.inclination):.1f} deg{node}"
         self.orbit_label.visible = True
 
     def _draw_curtain(self) -> None:

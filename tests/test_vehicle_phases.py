@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from solver import ProblemError, build_problem, default_problem, flat_values, load_problem, solve
@@ -348,3 +349,34 @@ def test_max_payload_finds_the_upper_mass_that_uses_the_last_propellant():
     assert over and all(h["margin_kg"] in (None, 0.0) for h in over)
     base = solve(default_problem(dynamic={"layers": 40}), certify=False).summary["propellant_left_kg"]
     assert found > p.vehicle.upper_mass + 0.8 * base          # most of the margin became payload
+
+
+def test_the_report_figures_mark_every_staging_event():
+    from explorer.report import staging_marks
+    p = load_problem(THREE_STAGE)
+    marks = staging_marks(p)
+    assert [m[1] for m in marks] == ["stage-1 off", "stage-2 off", "stage 3 ignition", "burnout"]
+    assert [m[0] for m in marks] == [ph.t_end for ph in p.vehicle.phases]
+    assert [m[1] for m in staging_marks(boosted())] == ["first pair off", "second pair off", "stage-1 off", "burnout"]
+
+
+def test_the_scene_draws_an_elliptic_target_from_perigee_to_apogee():
+    import viser
+
+    from explorer.scene import SceneView, insertion_anomaly, orbit_radii
+    p = elliptic(final__perigee_altitude=200e3, final__apogee_altitude=600e3)
+    m = p.mission
+    nu = insertion_anomaly(m)
+    assert orbit_radii(m, nu) == pytest.approx(m.R0 + m.h_f)
+    assert orbit_radii(m, 0.0) == pytest.approx(m.R0 + 200e3) and orbit_radii(m, math.pi) == pytest.approx(
+        m.R0 + 600e3)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        for prob in (p, p.replace(model={"dynamics": "rotating"})):
+            view = SceneView(server, prob)
+            r = np.linalg.norm(np.asarray(view.orbit.points, float).reshape(-1, 3), axis=1)
+            k = view.k
+            assert r.min() == pytest.approx(m.R0 + k * 200e3, rel=1e-4)
+            assert r.max() == pytest.approx(m.R0 + k * 600e3, rel=1e-4)
+    finally:
+        server.stop()

@@ -380,3 +380,37 @@ def test_the_scene_draws_an_elliptic_target_from_perigee_to_apogee():
             assert r.max() == pytest.approx(m.R0 + k * 600e3, rel=1e-4)
     finally:
         server.stop()
+
+
+def test_a_study_varies_and_disperses_the_new_vehicle_and_orbit_keys(tmp_path):
+    from solver.study.spec import load_spec
+    vehicle = tmp_path / "three_stage_elliptic.toml"
+    vehicle.write_text(THREE_STAGE.read_text().replace("flight_path_angle = 0.0             # deg",
+                                                       'perigee_altitude = 250000.0\napogee_altitude = 300000.0'))
+    spec = tmp_path / "study.toml"
+    spec.write_text(f"""
+[study]
+vehicle = "{vehicle}"
+seed = 3
+samples = 4
+
+[[vary]]
+key = "stage.3.coast_before"
+values = [10.0, 20.0]
+
+[[vary]]
+key = "final.apogee_altitude"
+values = [250000.0, 400000.0]
+
+[[disperse]]
+key = "stage.3.vacuum_isp"
+distribution = "normal"
+sigma_rel = 0.01
+""")
+    s = load_spec(spec)
+    samples = s.build_samples()
+    assert len(samples) == 2 * 2 * 4
+    probs = [s.problem(x) for x in samples]
+    assert {p.vehicle.stages[2].coast_before for p in probs} == {10.0, 20.0}
+    assert {round(p.mission.orbit_radii[1] - p.mission.R0) for p in probs} == {250000, 400000}
+    assert len({p.vehicle.stages[2].vacuum_isp for p in probs}) == 16

@@ -91,7 +91,7 @@ def test_config_reference_shows_units_ranges_and_both_stages_defaults():
     block = readme_block()
     assert "| `final.altitude` | m | (0, 2e+06] | 250000 |" in block
     assert "| `constraints.alpha_max` | deg | (0, 90] | 20 |" in block          # degrees, not the API's radians
-    assert "| `stage.N.vacuum_isp` | s | (0, 1000] | 275 / 295 |" in block     # stage 1 / stage 2
+    assert "| `stage.N.vacuum_isp` | s | (0, 1000], or 'auto' | 275 / 295 |" in block     # stage 1 / stage 2
     assert "| `options.speed_tolerance` |  | [1e-09, 1], or 'off' (or 0) | 0.005 |" in block
 
 

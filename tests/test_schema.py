@@ -24,7 +24,9 @@ SPECS = schema.all_specs(schema.DEFAULT_STAGES, schema.DEFAULT_BOOSTERS)   # the
 #: auto fields whose range is far wider than a vehicle that still lifts off: a value near the default's instead
 NEAR_DEFAULT = {"constants.mu": 1.001 * 9.80665 * 6378137.0 ** 2}
 NOT_ALONE = {"vehicle.fairing_mass", "stage.1.coast_before", "final.perigee_altitude", "final.apogee_altitude",
-             "final.semi_major_axis", "final.eccentricity"}
+             "final.semi_major_axis", "final.eccentricity",
+             # a motor takes one of Isp / mass flow and one of exit area / sea-level thrust
+             *(f"stage.{n}.{k}" for n in (1, 2) for k in ("mass_flow", "sea_level_thrust"))}
 DATA = {"data.aero_axial": DEFAULT_AXIAL, "data.aero_normal_slope": DEFAULT_NORMAL_SLOPE,
         "data.atmosphere": DEFAULT_ATMOSPHERE}
 

@@ -414,3 +414,22 @@ sigma_rel = 0.01
     assert {p.vehicle.stages[2].coast_before for p in probs} == {10.0, 20.0}
     assert {round(p.mission.orbit_radii[1] - p.mission.R0) for p in probs} == {250000, 400000}
     assert len({p.vehicle.stages[2].vacuum_isp for p in probs}) == 16
+
+
+def test_a_motor_by_mass_flow_and_sea_level_thrust_is_the_same_motor():
+    from solver.model.constants import P_SEA_LEVEL_PA
+    st = default_problem().vehicle.stages[0]
+    alt = with_keys(**{"stage__1__vacuum_isp": "auto", "stage__1__mass_flow": st.mass_flow,
+                       "stage__1__nozzle_exit_area": "auto",
+                       "stage__1__sea_level_thrust": st.vacuum_thrust - st.nozzle_exit_area * P_SEA_LEVEL_PA})
+    a = alt.vehicle.stages[0]
+    assert a.mass_flow == st.mass_flow and a.isp == pytest.approx(st.vacuum_isp)
+    assert a.exit_area == pytest.approx(st.nozzle_exit_area)
+    assert alt.vehicle.phases[0].t_end == pytest.approx(default_problem().vehicle.phases[0].t_end)
+    with pytest.raises(ProblemError, match=r"^stage.1.vacuum_isp: must be auto when stage.1.mass_flow is given"):
+        with_keys(stage__1__mass_flow=200.0)
+    with pytest.raises(ProblemError, match=r"^stage.2.nozzle_exit_area: must be present in the vehicle file, or "
+                       r"stage.2.sea_level_thrust instead"):
+        with_keys(stage__2__nozzle_exit_area="auto")
+    with pytest.raises(ProblemError, match=r"^stage.1.sea_level_thrust: must be at most stage.1.vacuum_thrust"):
+        with_keys(stage__1__nozzle_exit_area="auto", stage__1__sea_level_thrust=9e5)

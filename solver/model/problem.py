@@ -19,7 +19,7 @@ from . import rotating, schema
 from .aero import drag_only_grid
 from .atmosphere import exponential_rows, log_interpolant
 from .constants import (DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, DEG, G0_M_S2, OMEGA_EARTH_RAD_S,
-                        R0_EARTH_M, US1976_LAYERS_TOP_M)
+                        P_SEA_LEVEL_PA, R0_EARTH_M, US1976_LAYERS_TOP_M)
 from .files import FileError, check_column, parse_toml, read_csv, read_text, toml_line, where
 from .resources import DATA_FOLDERS, DEFAULT_ATMOSPHERE, DEFAULT_AXIAL, DEFAULT_NORMAL_SLOPE, DEFAULT_VEHICLE
 from .phases import LIFTOFF, Motor, Phase, compile_phases
@@ -37,21 +37,60 @@ ORBIT_MATCH_RAD = 1e-6     #: rad, a given final.flight_path_angle this close to
 MIN_CLIMB_M = 100.0
 
 
+class _Motor:
+    """What a stage and a booster group share: a motor's thrust and flow from either of two pairs of keys."""
+
+    def _check_motor(self, key: str) -> None:
+        """Exactly one of vacuum_isp / mass_flow_given and of nozzle_exit_area / sea_level_thrust (ProblemError)."""
+        for a, b, a_key, b_key in ((self.vacuum_isp, self.mass_flow_given, "vacuum_isp", "mass_flow"),
+                                   (self.nozzle_exit_area, self.sea_level_thrust, "nozzle_exit_area",
+                                    "sea_level_thrust")):
+            if a is None and b is None:
+                raise ProblemError(f"{key}.{a_key}", f"present in the vehicle file, or {key}.{b_key} instead",
+                                   Described("missing"))
+            if a is not None and b is not None:
+                raise ProblemError(f"{key}.{a_key}", f"auto when {key}.{b_key} is given (one of the two)", a)
+        if self.sea_level_thrust is not None and self.sea_level_thrust > self.vacuum_thrust:
+            raise ProblemError(f"{key}.sea_level_thrust", f"at most {key}.vacuum_thrust = {self.vacuum_thrust:g} N",
+                               self.sea_level_thrust)
+
+    @property
+    def motor_flow(self) -> float:
+        """kg/s of one motor: mass_flow, or T_vac / (Isp g0)."""
+        if self.mass_flow_given is not None:
+            return self.mass_flow_given
+        return self.vacuum_thrust / (self.vacuum_isp * G0_M_S2)
+
+    @property
+    def exit_area(self) -> float:
+        """m^2 of one motor: nozzle_exit_area, or (T_vac - T_sl) / p0 with p0 the standard sea-level pressure."""
+        if self.nozzle_exit_area is not None:
+            return self.nozzle_exit_area
+        return (self.vacuum_thrust - self.sea_level_thrust) / P_SEA_LEVEL_PA
+
+    @property
+    def isp(self) -> float:
+        """s, the vacuum Isp: vacuum_isp, or T_vac / (mdot g0)."""
+        return self.vacuum_isp if self.vacuum_isp is not None else self.vacuum_thrust / (self.mass_flow_given * G0_M_S2)
+
+
 @dataclass(frozen=True)
-class Stage:
+class Stage(_Motor):
     """One stage in series with constant mass flow. Checked by the Vehicle that holds it (it knows the number)."""
     name: str
     propellant_mass: float      #: kg
     inert_mass: float           #: kg, dropped at burnout (every stage but the last)
     vacuum_thrust: float        #: N
-    vacuum_isp: float           #: s
-    nozzle_exit_area: float     #: m^2; T = T_vac - A_e P(h)
+    vacuum_isp: float | None = None   #: s; None: from mass_flow_given
+    nozzle_exit_area: float | None = None   #: m^2; T = T_vac - A_e P(h); None: from sea_level_thrust
     coast_before: float = 0.0   #: s, a coast from the previous stage's burnout to this stage's ignition
+    mass_flow_given: float | None = None    #: kg/s, instead of vacuum_isp
+    sea_level_thrust: float | None = None   #: N, instead of nozzle_exit_area
 
     @property
     def mass_flow(self) -> float:
-        """kg/s, mdot = T_vac / (Isp g0)."""
-        return self.vacuum_thrust / (self.vacuum_isp * G0_M_S2)
+        """kg/s, mdot = T_vac / (Isp g0) (or as given)."""
+        return self.motor_flow
 
     @property
     def burn_time(self) -> float:
@@ -59,26 +98,28 @@ class Stage:
         return self.propellant_mass / self.mass_flow
 
     def motor(self, key: str) -> Motor:
-        return Motor(self.name, key, self.vacuum_thrust, self.nozzle_exit_area, self.mass_flow, self.burn_time,
+        return Motor(self.name, key, self.vacuum_thrust, self.exit_area, self.mass_flow, self.burn_time,
                      self.inert_mass)
 
 
 @dataclass(frozen=True)
-class Booster:
+class Booster(_Motor):
     """A group of identical strap-on motors, burning beside stage 1 and jettisoned together at burnout."""
     name: str
     count: int                  #: motors in the group
     propellant_mass: float      #: kg, each motor
     inert_mass: float           #: kg, each motor
     vacuum_thrust: float        #: N, each motor
-    vacuum_isp: float           #: s
-    nozzle_exit_area: float     #: m^2, each motor
+    vacuum_isp: float | None = None   #: s; None: from mass_flow_given
+    nozzle_exit_area: float | None = None   #: m^2, each motor; None: from sea_level_thrust
     ignition: str = LIFTOFF     #: "liftoff", or the name of a group listed before, at whose burnout it ignites
+    mass_flow_given: float | None = None    #: kg/s, each motor, instead of vacuum_isp
+    sea_level_thrust: float | None = None   #: N, each motor, instead of nozzle_exit_area
 
     @property
     def mass_flow(self) -> float:
         """kg/s, the group's."""
-        return self.count * self.vacuum_thrust / (self.vacuum_isp * G0_M_S2)
+        return self.count * self.motor_flow
 
     @property
     def burn_time(self) -> float:
@@ -87,7 +128,7 @@ class Booster:
 
     def motor(self, key: str) -> Motor:
         n = self.count
-        return Motor(self.name, key, n * self.vacuum_thrust, n * self.nozzle_exit_area, self.mass_flow,
+        return Motor(self.name, key, n * self.vacuum_thrust, n * self.exit_area, self.mass_flow,
                      self.burn_time, n * self.inert_mass)
 
 
@@ -111,8 +152,10 @@ class Vehicle:
             raise ProblemError(BOOSTER, f"at most {schema.MAX_BOOSTERS} [[booster]] tables", len(self.boosters))
         for i, st in enumerate(self.stages):
             validate(st, STAGE, i + 1)
+            st._check_motor(f"{STAGE}.{i + 1}")
         for i, b in enumerate(self.boosters):
             validate(b, BOOSTER, i + 1)
+            b._check_motor(f"{BOOSTER}.{i + 1}")
         object.__setattr__(self, "_phases", compile_phases(
             [s.motor(f"{STAGE}.{i + 1}") for i, s in enumerate(self.stages)], [s.coast_before for s in self.stages],
             [b.motor(f"{BOOSTER}.{i + 1}") for i, b in enumerate(self.boosters)], [b.ignition for b in self.boosters],
@@ -648,8 +691,9 @@ _SECTIONS = dict(vehicle=Vehicle, mission=Mission, constraints=Constraints, alph
                  model=ModelOptions)
 #: Fields a vehicle file must give (the rest have defaults): the vehicle's, and these of each stage and booster group.
 REQUIRED = ("vehicle.reference_diameter", "vehicle.upper_mass")
-REQUIRED_ITEM = {STAGE: ("propellant_mass", "inert_mass", "vacuum_thrust", "vacuum_isp", "nozzle_exit_area"),
-                 BOOSTER: ("count", "propellant_mass", "inert_mass", "vacuum_thrust", "vacuum_isp", "nozzle_exit_area")}
+#: (vacuum_isp or mass_flow, and nozzle_exit_area or sea_level_thrust, are checked by the Vehicle: one of each pair)
+REQUIRED_ITEM = {STAGE: ("propellant_mass", "inert_mass", "vacuum_thrust"),
+                 BOOSTER: ("count", "propellant_mass", "inert_mass", "vacuum_thrust")}
 
 
 # ---------------------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import rotating, schema
 from .aero import drag_only_grid
-from .atmosphere import exponential_rows, log_interpolant
+from .atmosphere import atmosphere, exponential_rows, log_interpolant
 from .constants import (DEFAULT_GAMMA_TOLERANCE_RAD, DEFAULT_SPEED_TOLERANCE, DEG, G0_M_S2, OMEGA_EARTH_RAD_S,
                         P_SEA_LEVEL_PA, R0_EARTH_M, US1976_LAYERS_TOP_M)
 from .files import FileError, check_column, parse_toml, read_csv, read_text, toml_line, where
@@ -596,7 +596,6 @@ class Problem:
 
     def _check_liftoff(self) -> None:
         """ProblemError naming vehicle.upper_mass when the lift-off thrust does not exceed the weight on the pad."""
-        from .physics import atmosphere   # at call time: physics reads the packed Problem
         v, mi, a = self.vehicle, self.mission, self.atmosphere
         p0 = atmosphere(mi.h0, np.ascontiguousarray(a.altitude, float), np.ascontiguousarray(a.temperature, float),
                         np.ascontiguousarray(a.log_pressure), np.ascontiguousarray(a.log_density))[1]

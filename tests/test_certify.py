@@ -101,11 +101,21 @@ def test_the_network_reaches_an_orbit_its_last_arcs_could_not():
 
 
 def test_the_polish_starts_again_from_another_label_when_the_goals_path_gives_nothing():
-    """alpha_max 38.5 deg, a 330 km target, stage-1 thrust 573.5 kN: the polish finds no better end near the goal
-    label's (refined) path, 29.7 kg; from the next closest label's it keeps 93 kg (the collocation optimum 93.6)."""
+    """A 200 x 600 km orbit joined at 250 km (1.12 deg climbing): the polish finds no better end near the goal
+    label's path; from the next closest label's it keeps 158.5 kg (the collocation optimum 159.3)."""
+    p = build_problem({"final.perigee_altitude": 200e3, "final.apogee_altitude": 600e3,
+                       "final.flight_path_angle": "auto"}, base=default_problem())
+    sol = network_solve(p)
+    assert sol.status == "optimal" and sol.summary["polished"]
+    assert "started from the top label" in sol.message
+    assert sol.summary["propellant_left_kg"] >= 0.99 * 159.3
+
+
+def test_the_polish_of_a_former_restart_case_keeps_the_optimum():
+    """alpha_max 38.5 deg, a 330 km target, stage-1 thrust 573.5 kN, a case near the restart's edge: the goal's own
+    path polishes to 93.2 kg of the optimum's 93.6."""
     p = build_problem({"constraints.alpha_max": 38.527639, "final.altitude": 330165.309809,
                        "stage.1.vacuum_thrust": 573516.507729}, base=default_problem())
     sol = network_solve(p)
     assert sol.status == "optimal" and sol.summary["polished"]
-    assert "started from the top label" in sol.message
     assert sol.summary["propellant_left_kg"] >= 0.97 * 93.6

@@ -13,7 +13,7 @@ import dataclasses
 import math
 from typing import Callable
 
-from ..model.problem import Problem
+from ..model.problem import Problem, ProblemError
 from ..model.schema import spec
 from .envelope import describe
 
@@ -55,7 +55,10 @@ def relaxed(problem: Problem, name: str, f: float) -> Problem | None:
     if any(s.propellant_mass * f > hi for s in v.stages):
         return None
     stages = tuple(dataclasses.replace(s, propellant_mass=s.propellant_mass * f) for s in v.stages)
-    return problem.replace(vehicle=dataclasses.replace(v, stages=stages))
+    try:
+        return problem.replace(vehicle=dataclasses.replace(v, stages=stages))
+    except ProblemError:   # e.g. more propellant than the lift-off thrust raises: no room to relax it
+        return None
 
 
 def reachable(sol, lenient: bool = False) -> bool:

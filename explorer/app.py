@@ -233,7 +233,12 @@ class ExplorerApp:
                 self._invalid(e, client)
                 return None
         try:
-            why = refusal(estimate(problem), self.budget)
+            cost = estimate(problem)
+            if not getattr(cost.mode, "explorable", True):
+                raise ProblemError("final.insertion", "'altitude' in the explorer, which does not show the "
+                                   f"{cost.mode.network} network's solve yet (`python launch.py solve` does)",
+                                   problem.mission.insertion)
+            why = refusal(cost, self.budget)
         except ProblemError as e:   # the estimate asks the mode registry first: an unknown options.mode
             self._invalid(e, client)
             return None

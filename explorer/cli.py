@@ -58,13 +58,17 @@ def cmd_solve(args) -> int:
     prob = problem_from_args(args)
     if (code := check_budget(prob, args)) is not None:
         return code
-    n = mode_of(prob).layers(prob)
-    bar = tqdm(total=n - 1, desc=f"{prob.options.mode} sweep", unit="layer", disable=args.quiet,
-               file=sys.stderr)
+    mode = mode_of(prob)
     recorder = None
-    if args.rrd is not None or args.connect is not None:
+    if (args.rrd is not None or args.connect is not None) and not getattr(mode, "recordable", True):
+        print(f"recording: not written: the Rerun recording does not draw the {mode.network} network's solve yet",
+              file=sys.stderr)
+    elif args.rrd is not None or args.connect is not None:
         from .recording import SolveRecorder
         recorder = SolveRecorder(prob, path=args.rrd, connect=args.connect, max_points=args.rrd_max_points)
+    n = mode.layers(prob)
+    bar = tqdm(total=n - 1, desc=f"{prob.options.mode} sweep", unit="layer", disable=args.quiet,
+               file=sys.stderr)
 
     def on_layer(j, p, reached, state):
         if j > 0:

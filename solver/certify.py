@@ -48,6 +48,9 @@ def certifiable(problem: Problem) -> str | None:
     """None when the problem's answers can be certified, else why not (one phrase)."""
     if problem.options.mode != "dynamic":
         return f"the {problem.options.mode} mode's chords are not flight"
+    if problem.mission.insertion == "free":
+        return ("the two-phase collocation takes no free insertion on an elliptic orbit; the multi-phase one "
+                "(solver.baselines.collocation_phases.solve_problem, seconds to minutes) checks it apart")
     if problem.model.dynamics != "planar":
         return "the 3-D collocation takes about a minute: run `compare` for it"
     from .baselines.collocation import two_phase_reason

@@ -143,10 +143,12 @@ def initial_state(problem: Problem) -> np.ndarray:
 # ------------------------------------------------------------------ flight
 def fly_rotating(problem: Problem, control, t_span: tuple[float, float] | None = None, y0=None, *, t_eval=None,
                  stop_altitude: float | None = None, P: np.ndarray | None = None, tab: Tables | None = None,
-                 rtol: float = RTOL, atol=ATOL, max_step: float = np.inf) -> dict:
+                 rtol: float = RTOL, atol=ATOL, max_step: float = np.inf, inertial_plane: bool = False) -> dict:
     """Fly the 3-DOF model under `control` (see as_control) over t_span (default lift-off to stage-2 burnout)
     from y0 (default initial_state). Stops early at impact, when |v_rel| falls below STALL_SPEED_M_S, or at
     stop_altitude (m). P (and tab) override the packed parameters (e.g. P[P_AERO_SCALE] = 0 for vacuum).
+    inertial_plane: the launch plane's normal P[P_LPN_*] is an ECI one, fixed in inertial space (the energy
+    network's), instead of turning with the Earth.
 
     Returns a dict: status ("ok", "target_altitude", "impact", "stalled", "failed"), the columns of
     `rotating_columns` (t, r, v, m, h, lat, lon, ...), elements (orbit_elements at the end) and figures."""
@@ -181,14 +183,20 @@ def fly_rotating(problem: Problem, control, t_span: tuple[float, float] | None =
     ev_target.terminal, ev_target.direction = True, 1
     events = [ev_impact, ev_stall] + ([ev_target] if stop_altitude is not None else [])
 
+    t_lift = float(P[P_T_LIFT])
+
     def make_fun(a, b, stage):
         mode, u_mid = ctl.mode_at(0.5 * (a + b))   # the hold's end is a break: one mode a segment
+        if inertial_plane:   # the plane's normal as it is at lift-off (rotating_eom.plane_normal), at any t
+            if mode != ctl.mode:
+                return lambda t, yy, _s=stage, _u=u_mid: rhs(t_lift, yy, _u, CTL_THETA, _s, P, *tab)
+            return lambda t, yy, _s=stage: rhs(t_lift, yy, ctl(t), ctl.mode, _s, P, *tab)
         if mode != ctl.mode:   # held attitude
             return lambda t, yy, _s=stage, _u=u_mid: rhs(t, yy, _u, CTL_THETA, _s, P, *tab)
         return lambda t, yy, _s=stage: rhs(t, yy, ctl(t), ctl.mode, _s, P, *tab)
     t, Y, status = integrate_segments(make_fun, edges, y, t_start, events, t_eval, P, mass_index=6,
                                       drop_at_start=False, rtol=rtol, atol=atol, max_step=max_step)
-    out = rotating_columns(problem, t, Y, ctl, P, tab)
+    out = rotating_columns(problem, t, Y, ctl, P, tab, inertial_plane)
     out["status"] = status
     out["elements"] = rotating.orbit_elements(out["r"][-1], out["v"][-1], P[P_MU])
     out["figures"] = rotating_figures(problem, out, P)
@@ -204,11 +212,12 @@ ROTATING_UNITS = dict(t="s", r="m", v="m/s", r_ecef="m", m="kg", h="m", lat="rad
                       thrust="N", drag="N", lift="N", stage="-")
 
 
-def rotating_columns(problem: Problem, t, Y, control, P, tab) -> dict:
+def rotating_columns(problem: Problem, t, Y, control, P, tab, inertial_plane: bool = False) -> dict:
     """The reported columns at the rows (t, Y) of a 3-DOF flight.
 
     lat, lon: the ground track (geocentric, ECEF); beta: the range angle of the ECEF position's projection on
-    the launch plane, from the site; gamma_*, heading_*: the flight-path angle and the azimuth from north of
+    the launch plane, from the site (inertial_plane: of the ECI position on the plane fixed in inertial space,
+    fly_rotating); gamma_*, heading_*: the flight-path angle and the azimuth from north of
     v_relative (ground-relative) and v (inertial); alpha: the pitch angle of attack in the launch plane
     (theta - gamma_plane); alpha_total: the angle between body axis and v_rel (what the aerodynamics see);
     sideslip: v_rel's angle out of the launch plane (towards its normal positive); q_alpha: q * alpha."""
@@ -222,10 +231,12 @@ def rotating_columns(problem: Problem, t, Y, control, P, tab) -> dict:
     v_rel = v - omega * np.cross(rotating.Z_AXIS, r)
     lat, lon = rotating.lat_lon(r_ecef)
     up0, d0 = _site_axes(mi, P)
-    beta = np.arctan2(r_ecef @ d0, r_ecef @ up0)
+    pos = r if inertial_plane else r_ecef
+    beta = np.arctan2(pos @ d0, pos @ up0)
     phases = phase_v(t, P)
     MU = np.array([ctl.mode_at(x) for x in t])
-    D = diagnostics(t, Y, MU[:, 1].copy(), MU[:, 0].astype(np.int64), phases, P, *tab)
+    t_plane = np.full_like(t, P[P_T_LIFT]) if inertial_plane else t   # when the plane's normal is read
+    D = diagnostics(t_plane, Y, MU[:, 1].copy(), MU[:, 0].astype(np.int64), phases, P, *tab)
     rn = np.linalg.norm(r, axis=1)
     q = D[:, D_Q]
     return dict(t=t, r=r, v=v, r_ecef=r_ecef, m=m, h=rn - P[P_R0], lat=lat, lon=lon, beta=beta,
@@ -271,13 +282,16 @@ def rotating_figures(problem: Problem, fl: dict, P) -> dict:
 
 
 # ------------------------------------------------------------------ re-simulation of a network trajectory
-def resimulate_rotating(problem: Problem, traj: dict, P: np.ndarray | None = None, tab: Tables | None = None) -> dict:
+def resimulate_rotating(problem: Problem, traj: dict, P: np.ndarray | None = None, tab: Tables | None = None,
+                        inertial_plane: bool = False) -> dict:
     """Re-fly a rotating network trajectory with solve_ivp under its attitude history (theta linear between the
     points, AttitudeControl) from its first state, and report the divergence at its points as
-    simulate.resimulate does (V and gamma inertial), plus the re-flight's final inclination.
+    simulate.resimulate does (V and gamma inertial), plus the re-flight's final inclination and, with the ECI
+    state in traj, the distance and speed difference between the two ends (final_dr_m, final_dv_m_s).
 
     traj: t, h, V, gamma, m, theta and, for the start, the ECI state x, y, z, vx, vy, vz (else the pad's
-    initial_state). P: the packed parameters the network flew (its launch plane, after an azimuth trim)."""
+    initial_state). P: the packed parameters the network flew (its launch plane, after an azimuth trim);
+    inertial_plane: that plane is fixed in inertial space (fly_rotating)."""
     _require_rotating(problem, "resimulate_rotating")
     if P is None:
         P, tab = pack(problem)
@@ -291,12 +305,13 @@ def resimulate_rotating(problem: Problem, traj: dict, P: np.ndarray | None = Non
     if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
         out["status"] = "no trajectory to re-simulate"
         return out
-    if all(k in traj for k in ("x", "y", "z", "vx", "vy", "vz")):
+    eci = all(k in traj for k in ("x", "y", "z", "vx", "vy", "vz"))
+    if eci:
         y0 = np.array([traj[k][0] for k in ("x", "y", "z", "vx", "vy", "vz")] + [traj["m"][0]], float)
     else:
         y0 = initial_state(problem)
     fl = fly_rotating(problem, AttitudeControl(t, traj["theta"]), (float(t[0]), float(t[-1])), y0,
-                      t_eval=t[t > t[0]], P=P, tab=tab)
+                      t_eval=t[t > t[0]], P=P, tab=tab, inertial_plane=inertial_plane)
     idx = np.searchsorted(fl["t"], t)
     ok = idx < fl["t"].size
     ok[ok] &= fl["t"][idx[ok]] == t[ok]
@@ -312,6 +327,10 @@ def resimulate_rotating(problem: Problem, traj: dict, P: np.ndarray | None = Non
                points_compared=int(ok.sum()), reached_end=bool(ok[-1]),
                final_inclination_deg=fig["final_inclination_deg"], inclination_error_deg=fig["inclination_error_deg"],
                final_V_inertial_m_s=fig["final_V_inertial_m_s"], max_sideslip_deg=fig["max_sideslip_deg"])
+    if eci and ok[-1]:
+        end = [float(traj[c][-1]) for c in ("x", "y", "z", "vx", "vy", "vz")]
+        out.update(final_dr_m=float(np.linalg.norm(fl["r"][k[-1]] - end[:3])),
+                   final_dv_m_s=float(np.linalg.norm(fl["v"][k[-1]] - end[3:])))
     out["flight"] = dict(t=fl["t"], h=fl["h"], V=fl["V_inertial"], gamma=fl["gamma_inertial"], m=fl["m"],
                          beta=fl["beta"], alpha=fl["alpha"], lat=fl["lat"], lon=fl["lon"])
     return out

@@ -321,8 +321,8 @@ SPECS: tuple[Spec, ...] = (
        "rotating model: sets the launch azimuth; reachable directly in [|latitude|, 180 - |latitude|]; auto: the "
        "launch latitude (due east)", scale=DEG, step=0.5, optional=AUTO),
     _c("final.insertion", "mission", "insertion", INSERTIONS, "insertion point",
-       "altitude: at final.altitude (the network's top layer); free: anywhere on the target orbit (the multi-phase "
-       "collocation)"),
+       "altitude: at final.altitude (the network's top layer); free: anywhere on the target orbit (the "
+       "energy-layered network, rotating model; and the multi-phase collocation)"),
     _c("final.pass", "mission", "orbit_pass", PASSES, "orbit pass",
        "rotating model: launch into the orbit's ascending (northbound) or descending (southbound) pass"),
     # [constants]

@@ -241,6 +241,14 @@ def _certificate_rows(s: dict) -> list[tuple[str, str]]:
     return rows
 
 
+def _target_text(s: dict, target: str, error: str, fmt: str, err_fmt: str) -> str:
+    """' (target X, error Y)' of a summary's element when it has a target (the energy network's), else ''."""
+    t, e = s.get(target), s.get(error)
+    if t is None or e is None or not math.isfinite(t) or not math.isfinite(e):
+        return " (free)" if target in s else ""
+    return f" (target {format(t, fmt)}, error {format(e, err_fmt)})"
+
+
 def summary_rows(sol: Solution) -> list[tuple[str, str]]:
     """(label, value with units) rows for tables in the CLI and the GUI."""
     s, r = sol.summary, sol.resim
@@ -255,15 +263,35 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
          + f(s.get("inertial_azimuth_deg"), ".2f") + (f"; trimmed {trim:+.3f}" if trim else "") + ")"),
         ("inclination", f(s.get("final_inclination_deg"), ".3f") + " deg (target " + f(s.get("target_inclination_deg"), ".2f")
          + ", error " + f(s.get("inclination_error_deg"), "+.4f") + ")"),
-        ("orbit node (RAAN)", f(s.get("final_raan_deg"), ".2f") + " deg east of longitude 0 at lift-off"),
+        ("orbit node (RAAN)", f(s.get("final_raan_deg"), ".2f") + " deg east of longitude 0 at lift-off"
+         + _target_text(s, "target_raan_deg", "raan_error_deg", ".2f", "+.4f")),
         ("final V inertial / relative", f(s.get("final_V_inertial_m_s"), ".1f") + " / " + f(s.get("final_V_relative_m_s"), ".1f")
          + " m/s"),
         ("perigee / apogee", f(s.get("perigee_altitude_m", math.nan) / 1e3, ".1f") + " / "
          + f(s.get("apogee_altitude_m", math.nan) / 1e3, ".1f") + " km"),
     ]
+    # An insertion anywhere on the orbit (the energy-layered network): the orbit's shape against the target's in
+    # place of the speed and flight-path angle errors at an insertion altitude.
+    terminal = [
+        ("V error (V - V_f)", f(s.get("dV_m_s"), ".1f") + " m/s (" + f(100 * s.get("dV_rel", math.nan), ".3f") + " %)"),
+        ("gamma error", f(s.get("dgamma_deg"), ".3f") + " deg"),
+    ] if "eccentricity_error" not in s else [
+        ("semi-major axis", f(s.get("final_semi_major_axis_m", math.nan) / 1e3, ".3f") + " km (target "
+         + f(s.get("target_semi_major_axis_m", math.nan) / 1e3, ".3f") + ", error "
+         + f(s.get("semi_major_axis_error_m"), "+.3f") + " m)"),
+        ("eccentricity", f(s.get("final_eccentricity"), ".6f") + " (target " + f(s.get("target_eccentricity"), ".6f")
+         + ", error " + f(s.get("eccentricity_error"), "+.2e") + ")"),
+        ("argument of perigee", f(s.get("final_argument_of_perigee_deg"), ".4f") + " deg"
+         + _target_text(s, "target_argument_of_perigee_deg", "argument_of_perigee_error_deg", ".2f", "+.5f")),
+        ("insertion V / gamma", f(s.get("final_V_m_s"), ".1f") + " m/s / " + f(s.get("final_gamma_deg"), ".3f")
+         + " deg (inertial)"),
+    ]
+    resim_end = [] if "final_dr_m" not in r else [
+        ("re-sim final |dr| / |dv|", f(r.get("final_dr_m"), ".3f") + " m / " + f(r.get("final_dv_m_s"), ".4f")
+         + " m/s")]
     return [
         ("status", sol.status),
-        ("mode", str(s.get("mode", ""))),
+        ("mode", str(s.get("mode", "")) + (f" ({s['network']})" if s.get("network") else "")),
         *orbit,
         ("flight time", f(s.get("flight_time_s"), ".2f") + " s"),
         ("final altitude", f(s.get("final_altitude_m", math.nan) / 1e3, ".3f") + " km"),
@@ -271,8 +299,7 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
         ("stage-2 propellant left", f(s.get("stage2_propellant_left_kg"), ".1f") + " kg"),
         *_polish_row(s),
         *_certificate_rows(s),
-        ("V error (V - V_f)", f(s.get("dV_m_s"), ".1f") + " m/s (" + f(100 * s.get("dV_rel", math.nan), ".3f") + " %)"),
-        ("gamma error", f(s.get("dgamma_deg"), ".3f") + " deg"),
+        *terminal,
         ("max q", f(s.get("max_q_pa", math.nan) / 1e3, ".2f") + " kPa"),
         ("max |q alpha|", f(s.get("max_q_alpha", math.nan), ".0f") + " Pa rad (limit "
          + f(sol.problem.constraints.q_alpha_max, ".0f") + ")"),
@@ -285,6 +312,7 @@ def summary_rows(sol: Solution) -> list[tuple[str, str]]:
          + f(r.get("final_dgamma_deg"), ".3f") + " deg"),
         ("re-sim max dh / dV", f(r.get("max_dh_m", math.nan) / 1e3, ".3f") + " km / " + f(r.get("max_dV_m_s"), ".1f")
          + " m/s"),
+        *resim_end,
         ("solve time", f(s.get("solve_time_s"), ".3f") + " s"),
         ("arcs evaluated", f(s.get("arcs_evaluated"), ",d")),
         ("arcs per second", f(s.get("arcs_per_s", math.nan) / 1e6, ".1f") + " M/s"),

@@ -12,6 +12,7 @@ from ..model.simulate import resimulate
 from ..model.trajectory import build_trajectory, terminal_figures
 from .envelope import envelope
 from .layout import COUNTER_NAMES, S_M
+from .energy import EnergyModel
 from .modes import ArcModel, mode_of
 from .solution import Solution
 from .verdict import settle
@@ -69,7 +70,12 @@ def polish_solution(sol: Solution, stop=None) -> Solution:
 
 
 def _on_flown_plane(model: ArcModel, sol: Solution) -> ArcModel:
-    """model flying the launch plane sol flew (a rotating solve's azimuth after its trim)."""
+    """model flying the launch plane sol flew (a rotating solve's azimuth after its trim, the energy network's
+    plane after its polish)."""
+    if isinstance(model, EnergyModel):
+        if sol.summary.get("plane_normal") is not None:
+            model.set_plane(sol.summary["plane_normal"])
+        return model
     az = sol.summary.get("launch_azimuth_deg")
     if hasattr(model, "set_azimuth") and az is not None and math.isfinite(az):
         model.set_azimuth(math.radians(az))
@@ -122,9 +128,13 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
     that supports it), a goal that misses the tolerances is settled (solver.network.verdict): a finer grid's
     solution, or status `unreachable` with the evidence in Solution.verdict. polish False leaves an optimal
     path's margin polish pending (summary polish {"status": "pending"}): polish_solution does it later.
+    A free insertion is the energy-layered network's (solver.network.energy.solve; verdict and polish do not
+    apply: its polish is what puts the path on the orbit).
     """
     t0 = time.perf_counter()
     model = make_model(problem)
+    if isinstance(model, EnergyModel):
+        return model.solve(on_layer, cancel)
     n = model.n_layers
     sw = run_sweep(model, n, on_layer, cancel)
     t_sweep = time.perf_counter() - t0

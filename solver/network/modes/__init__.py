@@ -5,6 +5,7 @@ import math
 
 from ...model.problem import Problem
 from ...model.schema import ProblemError, Spec
+from .. import energy
 from .base import ArcModel
 from .dynamic import DynamicModel
 from .paper import PaperModel
@@ -30,9 +31,13 @@ def variant(cls: type[ArcModel], dynamics: str) -> type[ArcModel]:
 
 
 def mode_of(problem: Problem) -> type[ArcModel]:
-    """The arc model a problem selects: its mode's, for its model.dynamics. A mode without arcs for those dynamics
-    (a rotating-Earth problem in the paper mode) or that aero model (drag only in the paper mode), or a target no
-    mode flies to, is a ProblemError, found before anything is built or estimated."""
+    """The arc model a problem selects: its mode's, for its model.dynamics; for an insertion anywhere on the orbit
+    (final.insertion = "free") the energy-layered network (solver.network.energy.EnergyModel). A mode without arcs
+    for those dynamics (a rotating-Earth problem in the paper mode) or that aero model (drag only in the paper
+    mode), or a target no mode flies to, is a ProblemError, found before anything is built or estimated."""
+    if energy.flies(problem):
+        energy.check(problem)
+        return energy.EnergyModel
     check_network_target(problem)
     cls = variant(mode_class(problem.options.mode), problem.model.dynamics)
     if problem.model.dynamics not in cls.dynamics:
@@ -48,20 +53,21 @@ def mode_of(problem: Problem) -> type[ArcModel]:
 
 
 def check_network_target(problem: Problem) -> None:
-    """ProblemError for a target the network does not fly to: it meets the insertion altitude, speed and flight-path
-    angle (and, over the rotating Earth, the inclination), not the orbit's orientation in its plane or in space."""
+    """ProblemError for a target the altitude-layered network does not fly to: it meets the insertion altitude,
+    speed and flight-path angle (and, over the rotating Earth, the inclination), not the orbit's orientation in its
+    plane or in space (a free insertion is the energy-layered network's: mode_of)."""
     mi = problem.mission
     if mi.insertion != "altitude":
-        raise ProblemError("final.insertion", "'altitude' for the network, whose top layer is final.altitude "
-                           "(solver.baselines.collocation_phases takes 'free')", mi.insertion)
+        raise ProblemError("final.insertion", "'altitude' for the altitude-layered network, whose top layer is "
+                           "final.altitude (the energy-layered network takes 'free')", mi.insertion)
     if problem.options.objective == "max_payload":
         raise ProblemError("options.objective", "'min_time' or 'max_final_mass' for the network "
                            "(solver.baselines.collocation_phases takes 'max_payload')", problem.options.objective)
     for key, value in (("final.raan", mi.raan), ("final.argument_of_perigee", mi.argument_of_perigee)):
         if value is not None:
             raise ProblemError(key, "off for the network, which targets the insertion altitude, speed, flight-path "
-                               "angle and inclination (solver.baselines.collocation_phases takes it)",
-                               math.degrees(value))
+                               "angle and inclination (with final.insertion = 'free' the energy-layered network "
+                               "takes it)", math.degrees(value))
 
 
 def choices(spec: Spec) -> tuple:

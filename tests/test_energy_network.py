@@ -50,7 +50,7 @@ def test_the_delta_iii_file_solves_onto_its_orbit(solved):
     assert MIN_MASS_KG <= s["final_mass_kg"] and abs(s["final_mass_kg"] - BETTS_KG) < 0.1
     da, de, di, draan, dargp = _element_errors(solved)
     assert da < A_REL and de < E_ABS and di < I_DEG and draan < ANGLE_DEG and dargp < ANGLE_DEG
-    assert s["stage2_propellant_left_kg"] == pytest.approx(s["final_mass_kg"] - 4164.0 - 2480.0)
+    assert s["propellant_left_kg"] == pytest.approx(s["final_mass_kg"] - 4164.0 - 2480.0)
     assert s["final_time_s"] == pytest.approx(solved.trajectory["t"][-1]) and s["polished"]
     # the re-flight by solve_ivp on the same plane
     r = solved.resim

@@ -802,7 +802,7 @@ def trajectory(s: Setup, kt, kth, normal, e_end: float | None = None) -> tuple[d
 
 def figures(s: Setup, c: dict, normal) -> dict:
     """The rotating network's summary keys (solver.model.rotating_flight.rotating_figures: times, final mass,
-    the stage-2 propellant margin, inclination, node, perigee / apogee, max q ...) and the orbit's elements
+    the last stage's propellant margin, inclination, node, perigee / apogee, max q ...) and the orbit's elements
     against the target's. The launch azimuths are the flown plane's at the pad: inertial, and relative to the
     ground for the end's speed (rotating.relative_azimuth); no speed or flight-path target (free insertion)."""
     mi, tg = s.problem.mission, s.target

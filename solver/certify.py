@@ -74,9 +74,13 @@ def _max_payload(problem: Problem, on_layer, cancel, verdict: bool, polish: bool
     """The network's solve at the largest upper mass that reaches the target (solver.network.payload); at the
     problem's own upper mass when none does (its status then says why)."""
     from .network.payload import max_payload, with_upper_mass
+    from .network import energy
     search = problem.replace(options={"objective": "min_time"})
     inner = lambda p: network_solve(p, on_layer, cancel, verdict=verdict, polish=polish)
-    best, history = max_payload(search, inner, stop=(lambda: cancel.is_set()) if cancel is not None else None)
+    # The energy network polishes from the last answer where its sweep's path no longer reaches the orbit.
+    retry = (lambda p, best: energy.solve(p, warm=best)) if energy.flies(problem) else None
+    best, history = max_payload(search, inner, stop=(lambda: cancel.is_set()) if cancel is not None else None,
+                                retry=retry)
     if best is None:
         sol = network_solve(problem, on_layer, cancel, verdict=verdict, polish=polish)
         sol.summary["max_payload"] = dict(upper_mass_kg=None, solves=len(history) + 1,

@@ -173,3 +173,19 @@ def test_the_explorer_opens_on_the_vehicle_file_and_says_it_does_not_show_it(tmp
         assert app.request_solve(load_problem(DELTA3)) is None
     finally:
         app.stop()
+
+
+@pytest.mark.slow
+def test_the_largest_payload_to_the_delta_iii_orbit_is_the_collocations_within_1_percent(delta3):
+    """The search over the upper mass (solver.network.payload) with warm polishes past the sweep's reach, against
+    the multi-phase collocation's payload variable."""
+    from solver.baselines.collocation_phases import solve_problem
+    p = delta3.replace(options={"objective": "max_payload"})
+    sol = solve(p, certify=False)
+    assert sol.status == "optimal" and sol.problem.options.objective == "max_payload"
+    found = sol.summary["max_payload_kg"]
+    assert sol.problem.vehicle.upper_mass == found > delta3.vehicle.upper_mass
+    assert max(_element_errors(sol)[:3]) < 1e-6 and sol.resim["final_dr_m"] < REFLIGHT_M
+    col = solve_problem(p)
+    assert col.success
+    assert abs(found / col.payload - 1.0) < 0.01

@@ -853,11 +853,14 @@ def _field(res: SweepResult, s: Setup):
     return p, parent, pos
 
 
-def solve(problem: Problem, on_layer=None, cancel=None, grid: Grid = GRID) -> Solution:
+def solve(problem: Problem, on_layer=None, cancel=None, grid: Grid = GRID, warm: Solution | None = None) -> Solution:
     """The energy network's answer to `problem`: the sweep, the goal, its path polished onto the orbit, the
     trajectory and its solve_ivp re-flight. Never raises for an unreachable orbit: the status says what happened
     ("optimal": on the orbit; "tolerance_not_met": a top label, but the polish did not put it on the orbit;
-    "infeasible": no label reached the top layer; "cancelled")."""
+    "infeasible": no label reached the top layer; "cancelled"). warm: an optimal Solution of a neighbouring problem
+    (another upper mass) whose attitude history the polish starts from instead of a sweep's path."""
+    if warm is not None:
+        return _solve_warm(problem, warm)
     t_start = time.perf_counter()
     s = setup_of(problem)
     res = sweep(s, grid, on_layer, cancel)
@@ -909,6 +912,34 @@ def solve(problem: Problem, on_layer=None, cancel=None, grid: Grid = GRID) -> So
                    polished=pol is not None and pol.success, polish=info)
     return Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim,
                     labels=labels, parent=parent, positions=pos, path=ids)
+
+
+def _solve_warm(problem: Problem, warm: Solution) -> Solution:
+    """The polish from a neighbouring problem's flown attitude (solve's warm start): a search over the upper mass
+    moves its answer a little at a time, and near the largest upper mass the sweep's unpolished path no longer
+    reaches the orbit while the polished one still does."""
+    t_start = time.perf_counter()
+    s = setup_of(problem)
+    tr = warm.trajectory
+    kt, kth = np.asarray(tr["t"], float), np.asarray(tr["theta"], float)
+    pol = polish(s, kt, kth, POLISH_KNOTS)
+    if pol.success:
+        status, normal, kn, thn = "optimal", pol.normal, pol.knots_t, pol.knots_th
+        msg = (f"on the orbit: polished from a neighbouring problem's flight (upper mass "
+               f"{warm.problem.vehicle.upper_mass:.1f} kg)")
+    else:
+        status, normal, kn, thn = "tolerance_not_met", s.normal, kt, kth
+        msg = (f"the polish from a neighbouring problem's flight did not reach the orbit (largest residual "
+               f"{pol.residual:.2g}; {pol.message})")
+    traj, cols = trajectory(s, kn, thn, normal)
+    summary = figures(s, cols, normal)
+    resim = resimulate(s, traj, normal) if problem.options.resimulate else {"status": "off"}
+    summary.update(mode=problem.options.mode, network="energy layers (warm start)", solve_time_s=0.0,
+                   polish_time_s=pol.wall_s, total_time_s=time.perf_counter() - t_start, arcs_evaluated=0,
+                   arcs_feasible=0, arcs_per_s=math.nan, labels_reached=0, layers_done=0,
+                   polished=pol.success, polish=dict(path_flights=pol.flights, iterations=pol.iterations,
+                                                     residual=pol.residual, message=pol.message, warm=True))
+    return Solution(problem=problem, status=status, message=msg, trajectory=traj, summary=summary, resim=resim)
 
 
 # ---------------------------------------------------------------------------------------------

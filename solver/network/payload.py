@@ -38,19 +38,29 @@ def with_upper_mass(problem: Problem, upper_mass: float) -> Problem:
 
 
 def max_payload(problem: Problem, solve: Callable[[Problem], object], tol_kg: float = PAYLOAD_TOL_KG,
-                max_solves: int = MAX_SOLVES, stop: Callable[[], bool] | None = None):
+                max_solves: int = MAX_SOLVES, stop: Callable[[], bool] | None = None,
+                retry: Callable[[Problem, object], object] | None = None):
     """(the solve at the largest upper mass found to reach the target, history): `solve(problem)` returns a
-    Solution; history lists (upper mass kg, status, margin kg or None) in the order solved. The solve returned
+    Solution; history lists (upper mass kg, status, margin kg or None) in the order solved. retry(problem, best):
+    a second try at an upper mass whose solve missed, from the best solve so far (a warm start). The solve returned
     carries summary["max_payload"] with the search's figures; None when no upper mass reached the target."""
     history: list[tuple[float, str, float | None]] = []
+    kept: list = []   # the best solve so far, for retry
 
     def run(upper: float):
+        p = with_upper_mass(problem, upper)
         try:
-            sol = solve(with_upper_mass(problem, upper))
+            sol = solve(p)
         except ProblemError as e:   # e.g. an upper mass the lift-off thrust cannot raise
             history.append((upper, f"invalid: {e}", None))
             return None, None
         m = margin_of(sol)
+        if (m is None or m <= 0.0) and retry is not None and kept:
+            warm = retry(p, kept[-1])
+            if margin_of(warm) is not None and margin_of(warm) > (m or 0.0):
+                sol, m = warm, margin_of(warm)
+        if m is not None and m > 0.0:
+            kept.append(sol)
         history.append((upper, sol.status, m))
         log.info("max payload: upper mass %.2f kg -> %s, margin %s", upper, sol.status,
                  "-" if m is None else f"{m:.2f} kg")

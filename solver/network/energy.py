@@ -885,14 +885,12 @@ def solve(problem: Problem, on_layer=None, cancel=None, grid: Grid = GRID, warm:
         m_network = float(res.labels[j][i, L_M])
         pol = polish(s, kt, kth, POLISH_KNOTS)
         e_end = None
-        if pol.success:
-            status, normal, kn, thn = "optimal", pol.normal, pol.knots_t, pol.knots_th
-            msg = (f"on the orbit: the network's path ({n_cand} top labels within the e and argp tolerances) "
-                   f"polished onto it, {pol.y_f[6] - m_network:+.1f} kg")
-        else:
-            status, normal, kn, thn = "tolerance_not_met", s.normal, kt, kth
-            msg = (f"the polish did not put the network's path on the orbit (largest residual {pol.residual:.2g}; "
-                   f"{pol.message}); the network's path is reported")
+        status, normal, kn, thn, msg = _outcome(
+            s, kt, kth, pol, f"on the orbit: the network's path ({n_cand} top labels within the e and argp "
+            f"tolerances) polished onto it, {pol.y_f[6] - m_network:+.1f} kg",
+            "the polish did not put the network's path on the orbit")
+        if not pol.success:
+            msg += "; the network's path is reported"
         info = dict(gain_kg=float(pol.y_f[6] - m_network), path_flights=pol.flights, iterations=pol.iterations,
                     knots=int(pol.knots_t.size), wall_s=pol.wall_s, message=pol.message, residual=pol.residual,
                     network_final_mass_kg=m_network,
@@ -914,6 +912,15 @@ def solve(problem: Problem, on_layer=None, cancel=None, grid: Grid = GRID, warm:
                     labels=labels, parent=parent, positions=pos, path=ids)
 
 
+def _outcome(s: Setup, kt, kth, pol: PolishResult, on_orbit: str, missed: str):
+    """(status, plane normal, knot times, knot attitudes, message) of a polish: its program when it reached the
+    orbit, else the program it started from, with the residual it stopped at."""
+    if pol.success:
+        return "optimal", pol.normal, pol.knots_t, pol.knots_th, on_orbit
+    return ("tolerance_not_met", s.normal, kt, kth,
+            f"{missed} (largest residual {pol.residual:.2g}; {pol.message})")
+
+
 def _solve_warm(problem: Problem, warm: Solution) -> Solution:
     """The polish from a neighbouring problem's flown attitude (solve's warm start): a search over the upper mass
     moves its answer a little at a time, and near the largest upper mass the sweep's unpolished path no longer
@@ -923,14 +930,10 @@ def _solve_warm(problem: Problem, warm: Solution) -> Solution:
     tr = warm.trajectory
     kt, kth = np.asarray(tr["t"], float), np.asarray(tr["theta"], float)
     pol = polish(s, kt, kth, POLISH_KNOTS)
-    if pol.success:
-        status, normal, kn, thn = "optimal", pol.normal, pol.knots_t, pol.knots_th
-        msg = (f"on the orbit: polished from a neighbouring problem's flight (upper mass "
-               f"{warm.problem.vehicle.upper_mass:.1f} kg)")
-    else:
-        status, normal, kn, thn = "tolerance_not_met", s.normal, kt, kth
-        msg = (f"the polish from a neighbouring problem's flight did not reach the orbit (largest residual "
-               f"{pol.residual:.2g}; {pol.message})")
+    status, normal, kn, thn, msg = _outcome(
+        s, kt, kth, pol, f"on the orbit: polished from a neighbouring problem's flight (upper mass "
+        f"{warm.problem.vehicle.upper_mass:.1f} kg)", "the polish from a neighbouring problem's flight did not "
+        "reach the orbit")
     traj, cols = trajectory(s, kn, thn, normal)
     summary = figures(s, cols, normal)
     resim = resimulate(s, traj, normal) if problem.options.resimulate else {"status": "off"}

@@ -344,10 +344,9 @@ def set_phase_guess(nlp, guess: dict) -> None:
         o.set_initial(o.lam_g, guess["lam_g"])
 
 
-def solve_opti(nlp, qa_lim: float):
-    """(success, IPOPT status, iterations, wall s, solution or debug values) of the NLP at this q*alpha limit."""
-    o = nlp.opti
-    o.set_value(nlp.qa_lim, qa_lim)
+def run_opti(o):
+    """(success, IPOPT status, iterations, wall s, solution or debug values) of one CasADi Opti solve; an IPOPT
+    failure is a result, not an exception."""
     t = time.perf_counter()
     try:
         sol = o.solve()
@@ -359,6 +358,12 @@ def solve_opti(nlp, qa_lim: float):
     st = o.stats()
     ok = ok and bool(st.get("success", False))
     return ok, st.get("return_status", "unknown"), int(st.get("iter_count", -1)), wall, sol
+
+
+def solve_opti(nlp, qa_lim: float):
+    """run_opti of the NLP at this q*alpha limit."""
+    nlp.opti.set_value(nlp.qa_lim, qa_lim)
+    return run_opti(nlp.opti)
 
 
 def phase_values(nlp, sol) -> dict:

@@ -27,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 
-from .collocation import DEGREE, IPOPT_OPTIONS, _radau
+from .collocation import DEGREE, IPOPT_OPTIONS, _radau, run_opti
 
 log = logging.getLogger(__name__)
 
@@ -400,24 +400,14 @@ class _PhaseNLP:
                 o.set_initial(self.U[k], g["U"][k])
 
     def solve(self) -> dict:
-        o = self.opti
-        t = time.perf_counter()
-        try:
-            sol = o.solve()
-            ok = True
-        except RuntimeError:
-            sol = o.debug
-            ok = False
-        wall = time.perf_counter() - t
-        st = o.stats()
+        ok, status, iterations, wall, sol = run_opti(self.opti)
         vals = dict(free=[self.value_of(sol, T) for T in self.free],
                     durations=[self.value_of(sol, T) for T in self.dur],
                     lon=self.value_of(sol, self.lon), payload=self.value_of(sol, self.payload),
                     X=[np.array(sol.value(X)).reshape(7, -1) for X in self.X],
                     U=[None if U is None else np.array(sol.value(U)).reshape(3, -1) for U in self.U],
                     mf=self.value_of(sol, self.mf))
-        return dict(success=ok and bool(st.get("success", False)), status=st.get("return_status", "unknown"),
-                    iterations=int(st.get("iter_count", -1)), wall_time_s=wall, values=vals)
+        return dict(success=ok, status=status, iterations=iterations, wall_time_s=wall, values=vals)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -484,6 +484,15 @@ def orbit_residuals(s: Setup, r: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.hstack(cols)
 
 
+def on_orbit(s: Setup, r, v) -> bool:
+    """Whether an ECI state (r m, v m/s) is on the target orbit as an optimal answer's end is: its energy within
+    E_TOL_J_KG of the target's (where a flight lands) and its orbit_residuals within ORBIT_RESIDUAL_TOL. The
+    polish's success, and any other method's end held to the same test (solver.compare), read it."""
+    r, v = np.asarray(r, float).reshape(1, 3), np.asarray(v, float).reshape(1, 3)
+    de = energy(np.concatenate([r[0], v[0]]), s.mu) - s.energy_target
+    return bool(abs(de) <= E_TOL_J_KG and np.max(np.abs(orbit_residuals(s, r, v))) <= ORBIT_RESIDUAL_TOL)
+
+
 # ---------------------------------------------------------------------------------------------
 # The sweep
 
@@ -778,8 +787,8 @@ def polish(s: Setup, kt, kth, knots: int = POLISH_KNOTS, iterations: int = POLIS
     n = normals(x[None, :])[0]
     st, t, y, _ = program_flight(s, grid_t, th, n)
     res = float(np.max(np.abs(orbit_residuals(s, y[None, :3], y[None, 3:6])))) if st == ARC_LANDED else math.inf
-    return PolishResult(grid_t, th, n, t, y, res <= ORBIT_RESIDUAL_TOL, flights[0], int(r.nit),
-                        time.perf_counter() - t_start, str(r.message), res)
+    return PolishResult(grid_t, th, n, t, y, st == ARC_LANDED and on_orbit(s, y[:3], y[3:6]), flights[0],
+                        int(r.nit), time.perf_counter() - t_start, str(r.message), res)
 
 
 # ---------------------------------------------------------------------------------------------

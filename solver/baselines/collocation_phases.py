@@ -666,7 +666,7 @@ def reflight(result: PhaseResult, rtol: float = 1e-12, atol: float = 1e-9) -> di
     """The optimum's thrust-direction history flown with solve_ivp (DOP853) from the pad through the phases (the
     drops applied, each interval integrated alone: the control is constant there), against the collocation: the
     final position (m), velocity (m/s) and mass (kg) differences, their largest values at the phase ends, and the
-    re-flown final state's orbital elements."""
+    re-flown final state's orbital elements; flight: state_columns of the re-flown state at every knot."""
     from scipy.integrate import solve_ivp
     inp = result.inputs
     earth = inp["earth"]
@@ -674,10 +674,13 @@ def reflight(result: PhaseResult, rtol: float = 1e-12, atol: float = 1e-9) -> di
     y = np.concatenate([r0, v0, [inp["liftoff_mass"] - inp["payload"] + result.payload]])
     worst = dict(r=0.0, v=0.0, m=0.0)
     nfev = 0
+    ts, ys = [], []            # the re-flown state at every knot (a phase join twice: before and after its drop)
     for ph, pr in zip(inp["phases"], result.phases):
         y = y.copy()
         y[6] -= ph.drop_at_start
         kn = pr["knots"]
+        ts.append(float(kn[0]))
+        ys.append(y)
         for j in range(kn.size - 1):
             u = pr["u"][j] if pr["u"] is not None else np.zeros(3)
             sol = solve_ivp(rhs_numpy, (kn[j], kn[j + 1]), y, method="DOP853", rtol=rtol, atol=atol,
@@ -686,15 +689,52 @@ def reflight(result: PhaseResult, rtol: float = 1e-12, atol: float = 1e-9) -> di
                 raise RuntimeError(f"re-flight failed at t = {kn[j]:.3f} s: {sol.message}")
             nfev += sol.nfev
             y = sol.y[:, -1]
+            ts.append(float(kn[j + 1]))
+            ys.append(y)
         worst["r"] = max(worst["r"], float(np.linalg.norm(y[:3] - pr["r"][-1])))
         worst["v"] = max(worst["v"], float(np.linalg.norm(y[3:6] - pr["v"][-1])))
         worst["m"] = max(worst["m"], abs(float(y[6] - pr["m"][-1])))
     last = result.phases[-1]
     el = orbital_elements(y[:3], y[3:6], earth.mu)
+    Y = np.array(ys)
     return dict(dr_m=float(np.linalg.norm(y[:3] - last["r"][-1])), dv_m_s=float(np.linalg.norm(y[3:6] - last["v"][-1])),
                 dm_kg=float(y[6] - last["m"][-1]), max_phase_end_dr_m=worst["r"], max_phase_end_dv_m_s=worst["v"],
                 max_phase_end_dm_kg=worst["m"], r=y[:3], v=y[3:6], m=float(y[6]), elements=el,
-                element_errors=element_errors(el, inp["target"]), nfev=nfev)
+                element_errors=element_errors(el, inp["target"]), nfev=nfev, flight=state_columns(inp, ts, Y[:, :3],
+                                                                                                  Y[:, 3:6], Y[:, 6]))
+
+
+def state_columns(inp: dict, t, r, v, m) -> dict:
+    """Trajectory columns of ECI states (SI) as the rotating network reports them: t, h, V and gamma inertial, m,
+    q (on v - omega z x r), the ground track lat, lon (ECEF: the ECI frame turned back by omega t; the pad's
+    longitude at t = 0 is its ECI one) and the ECI state x .. vz."""
+    from ..model import rotating
+    earth = inp["earth"]
+    t, r, v = np.asarray(t, float), np.asarray(r, float), np.asarray(v, float)
+    h = np.linalg.norm(r, axis=1) - earth.radius
+    w = v - earth.omega * np.cross(rotating.Z_AXIS, r)
+    lat, lon = rotating.lat_lon(rotating.eci_to_ecef(r, t, earth.omega))
+    return dict(t=t, h=h, V=np.linalg.norm(v, axis=1), gamma=rotating.elevation_of(v, r), m=np.asarray(m, float),
+                q=0.5 * _density_np(inp["atmosphere"], h) * np.sum(w * w, axis=1), lat=lat, lon=lon,
+                x=r[:, 0], y=r[:, 1], z=r[:, 2], vx=v[:, 0], vy=v[:, 1], vz=v[:, 2])
+
+
+def trajectory(result: PhaseResult) -> dict:
+    """The optimum's collocation points through every phase as state_columns, plus theta (rad): the thrust
+    direction's elevation above the local horizontal, held over each interval (nan on a coast). A phase join
+    appears twice, before and after its drop."""
+    from ..model import rotating
+    t, r, v, m, theta = ([] for _ in range(5))
+    for pr in result.phases:
+        n = pr["knots"].size - 1
+        t.append(pr["t"]), r.append(pr["r"]), v.append(pr["v"]), m.append(pr["m"])
+        if pr["u"] is None:
+            theta.append(np.full(pr["t"].size, math.nan))
+        else:   # point i of a phase lies in interval i // DEGREE (its last point closes the last interval)
+            theta.append(rotating.elevation_of(pr["u"][np.minimum(np.arange(pr["t"].size) // DEGREE, n - 1)], pr["r"]))
+    cols = state_columns(result.inputs, np.concatenate(t), np.concatenate(r), np.concatenate(v), np.concatenate(m))
+    cols["theta"] = np.concatenate(theta)
+    return cols
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,5 +1,9 @@
 """The methods side by side on one problem: the network in every registered mode, the GA and the collocation
 optimum, each as one table row of the same fields. `launch.py compare` (explorer.report) and bench/ read these.
+
+A free insertion on an elliptic orbit (solver.network.energy.flies) is the energy-layered network's against the
+multi-phase collocation (solver.baselines.collocation_phases); its rows carry the orbit's element errors in place
+of the altitude, speed and flight-path errors.
 """
 from __future__ import annotations
 
@@ -10,8 +14,14 @@ import traceback
 import numpy as np
 
 from .baselines.common import within_target
-from .network.modes import MODES, mode_class, variant
+from .model.schema import ProblemError
+from .network import energy
+from .network.modes import MODES, mode_class, mode_of, variant
 from .network.solve import solve
+
+#: Why a free insertion has no GA row.
+GA_FREE_INSERTION = "the GA flies the planar eq 9 program to an insertion altitude only (not a free insertion in 3-D)"
+ECI_COLUMNS = ("x", "y", "z", "vx", "vy", "vz")   # a rotating trajectory's inertial state columns
 
 # ---------------------------------------------------------------------------------------------
 # Running the methods
@@ -43,8 +53,11 @@ def run_all(prob, ga_population: int = 50, ga_generations: int = 100, seed: int 
     """Every method on `prob`: the network in each mode, the GA, the collocation reference.
 
     The collocation's "network" guess is the first optimal network solution of a mode whose trajectory is
-    flown (not the paper mode's interpolated one); without one that guess is skipped.
+    flown (not the paper mode's interpolated one); without one that guess is skipped. A free insertion is the
+    energy-layered network's against the multi-phase collocation (_run_all_free).
     """
+    if energy.flies(prob):
+        return _run_all_free(prob, modes, log)
     from .baselines.collocation import solve_collocation
     from .baselines.ga import run_ga
     if prob.model.dynamics == "rotating":
@@ -100,6 +113,52 @@ def _run_all_rotating(prob, modes, collocation_guesses, log) -> list[dict]:
     return entries
 
 
+def _run_all_free(prob, modes, log) -> list[dict]:
+    """run_all for a free insertion: the network in each mode that takes it (the energy-layered network answers
+    for the dynamic mode; mode_of says why another does not), the multi-phase collocation from its own guess (it
+    takes no seed); the GA's row says why it does not run."""
+    entries = []
+    for m in modes:
+        try:
+            mode_of(prob.replace(options={"mode": m}))
+        except ProblemError as e:
+            entries.append(dict(method=f"network-{m}", kind="network", mode=m, available=False, error=str(e)))
+            continue
+        entries.append(run_network(prob, m, log))
+    entries.append(dict(method="GA", kind="ga", available=False, error=GA_FREE_INSERTION))
+    entries.append(run_phases(prob, log))
+    return entries
+
+
+def run_phases(prob, log=print) -> dict:
+    """The multi-phase collocation (collocation_phases.solve_problem) and its re-flight as a compare entry: the
+    result, its trajectory columns and its re-flight as a resim (final_dr_m, final_dv_m_s, final_dm_kg and the
+    flight). A missing casadi, a problem it does not take or a failure is recorded, not raised."""
+    entry = dict(method="collocation", kind="collocation_phases")
+    t = time.perf_counter()
+    try:
+        from .baselines import collocation_phases as cp
+        res = cp.solve_problem(prob, verbose=True)
+    except Exception as e:   # noqa: BLE001 -- a failed method is reported, the others still run
+        entry.update(available=False, error=f"the multi-phase collocation failed: {type(e).__name__}: {e}",
+                     traceback=traceback.format_exc())
+        log(f"collocation (multi-phase): failed ({type(e).__name__}: {e})")
+        return entry
+    wall = time.perf_counter() - t
+    try:
+        rf = cp.reflight(res)
+        resim = dict(status="ok", final_dr_m=rf["dr_m"], final_dv_m_s=rf["dv_m_s"], final_dm_kg=rf["dm_kg"],
+                     max_phase_end_dr_m=rf["max_phase_end_dr_m"], max_phase_end_dv_m_s=rf["max_phase_end_dv_m_s"],
+                     flight=rf["flight"])
+    except Exception as e:   # noqa: BLE001 -- the optimum stands; its row says the check did not run
+        rf, resim = None, dict(status=f"re-flight failed: {type(e).__name__}: {e}")
+    entry.update(available=True, result=res, trajectory=cp.trajectory(res), reflight=rf, resim=resim,
+                 wall_total_s=time.perf_counter() - t)
+    log(f"collocation (multi-phase): {res.status}, final mass {res.final_mass:.2f} kg, t_f = {res.final_time:.3f} s, "
+        f"{wall:.1f} s, {res.iterations} IPOPT iterations")
+    return entry
+
+
 def _finite(x):
     return x is not None and isinstance(x, (int, float, np.floating)) and math.isfinite(float(x))
 
@@ -110,6 +169,8 @@ def method_row(prob, e: dict) -> dict:
     if not row["available"]:
         row["status"] = e.get("error", "not run")
         return row
+    if energy.flies(prob):
+        return _plain(_orbit_row(prob, e, row))
     mi = prob.mission
     if e["kind"] == "network":
         sol = e["solution"]
@@ -151,5 +212,70 @@ def method_row(prob, e: dict) -> dict:
                    reflown_dh_m=hr - prob.target_altitude, reflown_within_tolerance=within_target(prob, hr, Vr, gr))
     else:
         row.update(reflown_dV_pct=None, reflown_dgamma_deg=None, reflown_dh_m=None, reflown_within_tolerance=False)
+    return _plain(row)
+
+
+def _plain(row: dict) -> dict:
     return {k: (float(v) if isinstance(v, (np.floating, np.integer)) and not isinstance(v, bool) else v)
             for k, v in row.items()}
+
+
+def _orbit_row(prob, e: dict, row: dict) -> dict:
+    """method_row of a free insertion: the common fields, the final state's element errors against the target
+    (energy.element_errors; RAAN or argp None where the problem leaves it free) and within_tolerance, the end on
+    the orbit by the test the energy network's answer passes to be optimal (energy.on_orbit). The altitude, speed
+    and flight-path errors at an insertion altitude do not apply (None). Wall time: the network's sweep and
+    polish (together they put it on the orbit), the collocation's NLPs."""
+    if e["kind"] == "network":
+        sol = e["solution"]
+        s, r, tr = sol.summary, sol.resim, sol.trajectory
+        end = np.array([tr[k][-1] for k in ECI_COLUMNS], float)
+        row.update(status=sol.status, flight_time_s=s["flight_time_s"], final_mass_kg=s["final_mass_kg"],
+                   max_q_kpa=s["max_q_pa"] / 1e3, max_q_alpha=s.get("max_q_alpha"),
+                   wall_time_s=s["solve_time_s"] + s.get("polish_time_s", 0.0), evaluations=s.get("arcs_evaluated"),
+                   evaluations_kind="arcs", propellant_left_kg=s["propellant_left_kg"])
+    else:
+        res, r, tr = e["result"], e["resim"], e["trajectory"]
+        last = res.phases[-1]
+        end = np.concatenate([last["r"][-1], last["v"][-1]])
+        row.update(status=res.status, flight_time_s=res.final_time - float(res.phases[0]["t"][0]),
+                   final_mass_kg=res.final_mass, max_q_kpa=float(np.max(tr["q"])) / 1e3, max_q_alpha=None,
+                   wall_time_s=res.wall_time_s, evaluations=res.iterations, evaluations_kind="IPOPT iterations",
+                   propellant_left_kg=res.propellant_left)
+    row.update(wall_total_s=e["wall_total_s"], dh_m=None, dV_m_s=None, dV_pct=None, dgamma_deg=None,
+               q_alpha_limit=None, q_alpha_violation=None, resim_status=r.get("status"),
+               resim_final_dr_m=r.get("final_dr_m"), resim_final_dv_m_s=r.get("final_dv_m_s"),
+               resim_final_dm_kg=r.get("final_dm_kg"), resim_final_dh_m=r.get("final_dh_m"),
+               resim_final_dV_m_s=r.get("final_dV_m_s"), resim_final_dgamma_deg=r.get("final_dgamma_deg"),
+               reflown_dV_pct=None, reflown_dgamma_deg=None, reflown_dh_m=None, reflown_within_tolerance=None)
+    row.update(orbit_errors(prob, end[:3], end[3:]))
+    row["propellant_margin_kg"] = row["propellant_left_kg"] if row["within_tolerance"] else None
+    return row
+
+
+def orbit_errors(prob, r, v) -> dict:
+    """The element errors of an ECI state (r m, v m/s) against a free insertion's target: da_m, da_pct, de, di_deg,
+    draan_deg, dargp_deg (None where the target leaves it free), and within_tolerance (energy.on_orbit). All None
+    and False when the energy network does not take the problem (energy.check's reason in orbit_error)."""
+    try:   # the target is the energy network's whatever options.mode says (run_all runs each mode apart)
+        s = energy.setup_of(prob.replace(options={"mode": "dynamic"}))
+    except ProblemError as e:
+        return dict(da_m=None, da_pct=None, de=None, di_deg=None, draan_deg=None, dargp_deg=None,
+                    within_tolerance=False, orbit_error=str(e))
+    err, tg = energy.element_errors(s, r, v), s.target
+    return dict(da_m=float(err["a"]), da_pct=100.0 * float(err["a"]) / tg.a, de=float(err["e"]),
+                di_deg=math.degrees(err["i"]), draan_deg=None if tg.raan_free else math.degrees(err["raan"]),
+                dargp_deg=None if tg.argp is None else math.degrees(err["argp"]),
+                within_tolerance=energy.on_orbit(s, r, v))
+
+
+def with_mass_share(rows: list[dict]) -> list[dict]:
+    """rows with final_mass_pct_of_collocation: each available method's final mass in % of the collocation's
+    (None without an available collocation row)."""
+    co = next((r for r in rows if r["method"] == "collocation" and r.get("available")), None)
+    ref = co.get("final_mass_kg") if co else None
+    for r in rows:
+        if r.get("available"):
+            m = r.get("final_mass_kg")
+            r["final_mass_pct_of_collocation"] = 100.0 * m / ref if _finite(ref) and ref > 0 and _finite(m) else None
+    return rows

@@ -24,7 +24,7 @@ from ..layout import (C_DUPLICATE, C_EVALUATED, C_FEASIBLE, C_PRUNED_BIN, C_PRUN
 from ..sweep import Layer
 from .base import ArcModel
 from .batched import Evaluations
-from .polish import (POLISH_MAX_ITERATIONS, POLISH_RESTORE_EVALUATIONS, POLISH_TAIL_POINTS,
+from .polish import (POLISH_RESTORE_EVALUATIONS, POLISH_TAIL_POINTS,
                      arc_basis, best_commands, finer_stage, hat_basis, PartialFlights, polish_info)
 from .kernels_dynamic import (ARC_DESCENDS, ARC_DUPLICATE, ARC_LANDED, ARC_LIMIT, ARC_STALLS, ARC_TOO_LONG,
                               CTRL_CONTINUOUS, FA_ALPHA0, FA_QA_MAX, FA_STATE, FA_STATUS, FA_STEPS, FA_THETA, N_REC,
@@ -65,6 +65,13 @@ POLISH_SEARCH = dict(restore_enough=0.1, bounded=False)
 # trust-constr iterations of each finer stage, at most: unbounded, 25-45 kept the lowest draw at 97.1-97.5 % and 20
 # dropped it to 82 % (the same draws); 30 leaves room above that edge.
 POLISH_FINER_ITERATIONS = 30
+# The polish's first stage runs from the path twice, each start followed by the finer stages, and the earlier end
+# is kept: (method, iterations). SLSQP's first steps can run the commands into the +-alpha_max clip, where the
+# finite differences see no gradient and it stalls; trust-constr's bounded steps stay clear of it, but on other
+# problems stop short of SLSQP's optimum (measured on random draws, docs/MODES.md "The margin polish"). SLSQP
+# gets 100 iterations: at 25 one draw of 23 kept 86.7 % of the collocation margin, at 60 98.1 %, at 100 99.6 %.
+POLISH_FIRST_ITERATIONS = 100
+POLISH_STARTS = (("SLSQP", POLISH_FIRST_ITERATIONS), ("trust-constr", POLISH_FINER_ITERATIONS))
 
 
 def in_range(key: str, value, fallback):
@@ -186,8 +193,9 @@ class DynamicModel(ArcModel):
     @classmethod
     def polish_stages(cls, knots: int) -> list[tuple[int, int]]:
         """(iterations, knots) of the margin polish's stages, at most (the first's restoring steps included)."""
-        return [(POLISH_MAX_ITERATIONS + POLISH_RESTORE_EVALUATIONS, knots),
-                *((POLISH_FINER_ITERATIONS, factor * knots) for factor, _ in POLISH_FINER_STAGES)]
+        return [stage for _, iterations in POLISH_STARTS
+                for stage in ((iterations + POLISH_RESTORE_EVALUATIONS, knots),
+                              *((POLISH_FINER_ITERATIONS, factor * knots) for factor, _ in POLISH_FINER_STAGES))]
 
     @classmethod
     def polish_arcs(cls, problem: Problem) -> int:
@@ -482,17 +490,23 @@ class DynamicModel(ArcModel):
         ends, ends_from = partial.ends, partial.ends_from
         base = states[1:, S_ALPHA].copy()
         t_ref = self.P[P_T2] if reach else states[-1, S_T]
-        found = best_commands(base, basis, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                              self.problem.tolerances[1], t_ref, ends_from=ends_from, stop=stop, **POLISH_SEARCH)
-        if found is None:
+        span, tol_g = self.problem.constraints.alpha_max, self.problem.tolerances[1]
+        chains, flights = [], 0
+        for method, iterations in POLISH_STARTS:
+            found = best_commands(base, basis, span, ends, self.radii[-1], mi.gamma_f, tol_g, t_ref, iterations,
+                                  ends_from, stop, method=method, **POLISH_SEARCH)
+            if found is None:
+                continue
+            for factor, spacing in POLISH_FINER_STAGES:
+                fine = (arc_basis if spacing == "arcs" else hat_basis)(states[:-1, S_T], self.P[P_HOLD_END],
+                                                                       factor * basis.shape[1])
+                found = finer_stage(found, fine, span, ends, self.radii[-1], mi.gamma_f, tol_g,
+                                    POLISH_FINER_ITERATIONS, ends_from, stop, **POLISH_SEARCH)[:3]
+            flights += found[2]
+            chains.append((float(ends(found[0][None])[0, END_T]), found))
+        if not chains:
             return None
-        for factor, spacing in POLISH_FINER_STAGES:
-            fine = (arc_basis if spacing == "arcs" else hat_basis)(states[:-1, S_T], self.P[P_HOLD_END],
-                                                                   factor * basis.shape[1])
-            found = finer_stage(found, fine, self.problem.constraints.alpha_max, ends, self.radii[-1], mi.gamma_f,
-                                self.problem.tolerances[1], POLISH_FINER_ITERATIONS, ends_from, stop,
-                                **POLISH_SEARCH)[:3]
-        cmd, fit, flights = found
+        cmd, fit, _ = min(chains, key=lambda c: c[0])[1]
         rec = np.zeros((POLISH_TAIL_POINTS, N_REC))
         status, end, n_tail = fly_to_speed(start, cmd, radii, mi.v_f, self.P, *self.arc_tables, rec)
         gain = end[3] - states[-1, S_M]

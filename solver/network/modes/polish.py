@@ -16,7 +16,7 @@ import numpy as np
 from .batched import Evaluations
 from .kernels_dynamic import ARC_LANDED, END_GAMMA, END_R, END_STATUS, END_T, N_END
 
-POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most, planar (measured: docs/MODES.md)
+POLISH_MAX_ITERATIONS = 25    # SLSQP iterations at most (best_commands' default; the planar model sets its own)
 POLISH_MAX_ITERATIONS_3D = 60  # ... over the rotating Earth: its steeper start needs more (measured, 50 deg: 25 -> none kept)
 POLISH_FINE_ITERATIONS = 45    # trust-constr iterations of the 3-D second stage (finer_stage; 90 gained nothing more)
 POLISH_FD_STEP = 1e-4         # rad, the finite-difference step of its gradients (planar)

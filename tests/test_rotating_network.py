@@ -116,8 +116,10 @@ def test_omega_zero_matches_the_planar_network():
     # The same slow vertical start in both, no Earth rotation. The planar arcs stall below 1 m/s, and from a
     # few m/s the near-rest flight amplifies the two integrators' differences (measured at 2 m/s: 0.9 m/s,
     # 1 m); at 20 m/s they stay at the integrators' own level.
+    # The polish is off: the planar and the 3-D polish search differently (their starts and bases), and this
+    # compares the arcs.
     mission = dict(omega_e=0.0, v0=20.0)
-    planar = default_problem(dynamic=SMALL, mission=mission, options=dict(resimulate=False))
+    planar = default_problem(dynamic=dict(SMALL, polish_knots=0), mission=mission, options=dict(resimulate=False))
     rot = planar.replace(model={"dynamics": "rotating"})
     a, b = solve(planar, verdict=False), solve(rot, verdict=False)
     assert a.status == b.status

@@ -147,6 +147,37 @@ def test_above_86_km_is_the_monotone_cubic_of_the_rows(base):
     np.testing.assert_allclose(at_rows[1], a.pressure, rtol=1e-14)
 
 
+def _bits(a):
+    return np.asarray(a, np.float64).view(np.int64)
+
+
+@pytest.mark.parametrize("kind", ["us1976", "exponential", "random", "repeats", "two_rows"])
+def test_pchip_slopes_are_scipys_bit_for_bit(base, kind):
+    """atmosphere.pchip_slopes (numpy, so `import solver` needs no scipy.interpolate) is the derivative of
+    scipy's PchipInterpolator at the rows to the last bit: the slopes at the rows and the last row's, read off
+    the last segment's polynomial; flat runs and sign changes (0 slopes) and the end slopes' limiter included."""
+    from solver.model.atmosphere import exponential_rows, pchip_slopes
+    rng = np.random.default_rng(7)
+    cases = []
+    if kind == "us1976":
+        a = base.atmosphere
+        cases = [(a.altitude, np.log(a.density)), (a.altitude, np.log(a.pressure))]
+    elif kind == "exponential":
+        for rho0, H in EXPONENTIALS + ((5.0, 2000.0),):
+            r = exponential_rows(rho0, H)
+            cases += [(r["altitude"], np.log(r["density"])), (r["altitude"], np.log(r["pressure"]))]
+    for n in (3, 4, 7, 40) if kind in ("random", "repeats") else ():
+        for _ in range(50):
+            x = np.cumsum(rng.uniform(0.01, 10.0, n)) * rng.choice([1.0, 1e3, 1e5]) + rng.normal() * 1e3
+            y = rng.normal(size=n) if kind == "random" else np.round(rng.normal(size=n), 1)
+            cases.append((x, y))
+    if kind == "two_rows":
+        cases = [(np.array([86000.0, 90000.0]), np.log([6.958e-6, 3.416e-6]))]
+    for x, y in cases:
+        ref = PchipInterpolator(x, y).derivative()(x)
+        np.testing.assert_array_equal(_bits(pchip_slopes(x, y)), _bits(ref))
+
+
 def test_above_the_last_row_the_cubic_end_slope_carries_on(base):
     _, tab = pack(base)
     top = base.atmosphere.altitude[-1]

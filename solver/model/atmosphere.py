@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import PchipInterpolator
 
 from .constants import (GAMMA_AIR, G0_M_S2, NUMBA_OPTS, P_SEA_LEVEL_PA, R_AIR_J_KG_K, R_EARTH_GEOPOT_M,
                         T_SEA_LEVEL_K)
@@ -37,8 +36,50 @@ def log_interpolant(altitude: np.ndarray, values: np.ndarray) -> np.ndarray:
     rise with altitude, and reproduce a log-linear (exponential) table exactly."""
     y = np.log(np.asarray(values, np.float64))
     h = np.asarray(altitude, np.float64)
-    slope = PchipInterpolator(h, y).derivative()(h)
-    return np.ascontiguousarray(np.column_stack([y, slope]))
+    return np.ascontiguousarray(np.column_stack([y, pchip_slopes(h, y)]))
+
+
+def _pchip_end(h0, h1, m0, m1):
+    """One-sided three-point end slope, zeroed or limited to 3 m0 where it would break the monotony."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    if np.sign(d) != np.sign(m0):
+        return 0.0
+    if np.sign(m0) != np.sign(m1) and abs(d) > 3.0 * abs(m0):
+        return 3.0 * m0
+    return d
+
+
+def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """d/dx at each x of the PCHIP (Fritsch-Butland) cubic through (x, y): bit for bit
+    scipy.interpolate.PchipInterpolator(x, y).derivative()(x). Here in numpy because scipy.interpolate (with
+    the scipy.special and scipy.optimize it pulls in) costs a few tenths of a second at `import solver`, for
+    slopes needed once a table. The same float operations in the same order, including the last row's slope,
+    which scipy reads off the last segment's derivative polynomial, not the Hermite slope the segment was built
+    from (tests/test_env_models.py compares the two)."""
+    hk = x[1:] - x[:-1]
+    mk = (y[1:] - y[:-1]) / hk
+    dk = np.zeros_like(y)
+    if y.size == 2:   # two rows: the line through them
+        dk[:] = mk[0]
+    else:
+        smk = np.sign(mk)
+        flat = (smk[1:] != smk[:-1]) | (mk[1:] == 0) | (mk[:-1] == 0)
+        w1 = 2 * hk[1:] + hk[:-1]
+        w2 = hk[1:] + 2 * hk[:-1]
+        with np.errstate(divide="ignore", invalid="ignore"):   # where a secant is 0: masked by `flat`
+            whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
+        dk[1:-1][~flat] = 1.0 / whmean[~flat]
+        dk[0] = _pchip_end(hk[0], hk[1], mk[0], mk[1])
+        dk[-1] = _pchip_end(hk[-1], hk[-2], mk[-1], mk[-2])
+    # The last segment's Hermite cubic, c3 s^3 + c2 s^2 + d s + y, differentiated and evaluated at its right end
+    # term by term from the constant up, as scipy's piecewise-polynomial evaluation does.
+    dx, slope = hk[-1], mk[-1]
+    t = (dk[-2] + dk[-1] - 2 * slope) / dx
+    c3 = t / dx
+    c2 = (slope - dk[-2]) / dx - t
+    out = dk + 0.0   # scipy's sums start at +0.0
+    out[-1] = 0.0 + dk[-2] + (2.0 * c2) * dx + (3.0 * c3) * (dx * dx)
+    return out
 
 
 # U.S. 1976, geopotential layer bases (m) and lapse rates (K/m) up to 84.852 km (= 86 km geometric).

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.integrate import solve_ivp
 
 from .constants import IMPACT_ALTITUDE_M, NUMBA_OPTS, STALL_SPEED_M_S
 from .params import P_R0, P_RHO_SCALE, P_T1, Tables, pack
@@ -125,6 +124,9 @@ def integrate_segments(make_fun, edges, y0, t_start: float, events, t_eval, P, *
     With t_eval only those times are kept (and an event's point). Returns (t, Y, status) in time order,
     status "ok", an EVENT_NAMES entry or "failed".
     """
+    # Here, not at the top: scipy.integrate (with scipy.optimize and scipy.special, a few tenths of a second) is
+    # then loaded by what re-flies a trajectory, not by `import solver`.
+    from scipy.integrate import solve_ivp
     y = np.asarray(y0, float).copy()
     ts, ys = [np.array([t_start])], [y[None, :].copy()]
     status = "ok"

@@ -12,7 +12,6 @@ from ..model.simulate import resimulate
 from ..model.trajectory import build_trajectory, terminal_figures
 from .envelope import envelope
 from .layout import COUNTER_NAMES, S_M
-from .energy import EnergyModel
 from .modes import ArcModel, mode_of
 from .solution import Solution
 from .verdict import settle
@@ -72,7 +71,7 @@ def polish_solution(sol: Solution, stop=None) -> Solution:
 def _on_flown_plane(model: ArcModel, sol: Solution) -> ArcModel:
     """model flying the launch plane sol flew (a rotating solve's azimuth after its trim, the energy network's
     plane after its polish)."""
-    if isinstance(model, EnergyModel):
+    if hasattr(model, "set_plane"):   # the energy network's
         if sol.summary.get("plane_normal") is not None:
             model.set_plane(sol.summary["plane_normal"])
         return model
@@ -133,7 +132,7 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
     """
     t0 = time.perf_counter()
     model = make_model(problem)
-    if isinstance(model, EnergyModel):
+    if hasattr(model, "solve"):   # the energy network runs its own sweep and polish
         return model.solve(on_layer, cancel)
     n = model.n_layers
     sw = run_sweep(model, n, on_layer, cancel)

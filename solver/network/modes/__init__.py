@@ -2,19 +2,27 @@
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from ...model.problem import Problem
 from ...model.schema import ProblemError, Spec
-from .. import energy
 from .base import ArcModel
 from .dynamic import DynamicModel
 from .paper import PaperModel
-from .rotating import RotatingModel
 
 MODES: dict[str, type[ArcModel]] = {m.name: m for m in (DynamicModel, PaperModel)}
+
+
+def _rotating() -> type[ArcModel]:
+    from .rotating import RotatingModel
+    return RotatingModel
+
+
 #: A mode's arc model for other model.dynamics than the registered class flies ("planar"): options.mode stays
 #: the mode's name, mode_of picks the variant. A mode without one refuses such a problem (solve.make_model).
-VARIANTS: dict[tuple[str, str], type[ArcModel]] = {("dynamic", "rotating"): RotatingModel}
+#: Each is a loader, called when first asked for: the rotating-Earth kernels and flight (like the energy network,
+#: mode_of) load only for a problem that flies them, not with every `import solver`.
+VARIANTS: dict[tuple[str, str], Callable[[], type[ArcModel]]] = {("dynamic", "rotating"): _rotating}
 
 
 def mode_class(name: str) -> type[ArcModel]:
@@ -27,7 +35,8 @@ def mode_class(name: str) -> type[ArcModel]:
 
 def variant(cls: type[ArcModel], dynamics: str) -> type[ArcModel]:
     """The arc model of mode class cls for model.dynamics (cls itself when it has no variant for it)."""
-    return VARIANTS.get((cls.name, dynamics), cls)
+    load = VARIANTS.get((cls.name, dynamics))
+    return cls if load is None else load()
 
 
 def mode_of(problem: Problem) -> type[ArcModel]:
@@ -35,7 +44,8 @@ def mode_of(problem: Problem) -> type[ArcModel]:
     (final.insertion = "free") the energy-layered network (solver.network.energy.EnergyModel). A mode without arcs
     for those dynamics (a rotating-Earth problem in the paper mode) or that aero model (drag only in the paper
     mode), or a target no mode flies to, is a ProblemError, found before anything is built or estimated."""
-    if energy.flies(problem):
+    if problem.mission.insertion == "free":   # energy.flies, asked before the energy network is imported
+        from .. import energy
         energy.check(problem)
         return energy.EnergyModel
     check_network_target(problem)

@@ -12,7 +12,13 @@ timed calls; the median counts):
 - api_answer: the same with the re-simulation, the answer `solve --no-certify` prints;
 - api_certified: the certified answer (`solver.solve`, certify on), where the tree has it;
 - paper_grid: paper mode on the paper's grid, m = 4000, n = 200, K = 300, no re-simulation;
-- cli: `python launch.py solve` as a whole process (imports included), `--no-certify` where the tree has it.
+- delta3: the Delta III benchmark (assets/vehicles/delta3.toml), the energy network's answer re-simulated, not
+  certified (what `launch.py solve --vehicle assets/vehicles/delta3.toml` computes);
+- cli: `python launch.py solve` as a whole process (imports included), `--no-certify` where the tree has it;
+- explorer rows: bench/explorer_latency.py in each tree (headless Chromium, the solver pinned to one core), on the
+  planar default (W_t moved) and on the 3-D preset (the inclination moved 50 <-> 90 deg): the websocket frame with
+  the new trajectory, the page's DOM showing it, and for the 3-D preset the polished answer (the whole background
+  solve). One browser run per tree, round and start problem gives all of its rows.
 
 The ratio is the baseline's median over this tree's: above 1, this tree is faster. Both trees' margins
 (last-stage propellant left) and statuses stand beside the times. The baseline worktree is made under
@@ -27,6 +33,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -39,13 +46,30 @@ BASELINE = "1b9cc4a"   #: the release before the certified answers and the margi
 #: where the baseline worktrees live: outside the repository, so nothing that scans the tree sees old files
 BASELINE_DIR = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ascent-network" / "baseline"
 
-#: row -> (title, timed calls per child)
+#: row -> (title, timed calls per child (slider changes for an explorer row), goal)
 ROWS = {
-    "api_network": ("API default, network answer, no re-simulation", 5),
-    "api_answer": ("API default, network answer re-simulated (`solve --no-certify`)", 3),
-    "api_certified": ("API default, certified answer", 2),
-    "paper_grid": ("Paper grid 4000 x 200, K 300", 2),
-    "cli": ("`launch.py solve`, whole process", 3),
+    "api_network": ("API default, network answer, no re-simulation", 5, ">= 2.5x"),
+    "api_answer": ("API default, network answer re-simulated (`solve --no-certify`)", 3, ""),
+    "api_certified": ("API default, certified answer", 2, "<= 2 s"),
+    "paper_grid": ("Paper grid 4000 x 200, K 300", 2, ">= 2x"),
+    "delta3": ("Delta III, energy network, re-simulated", 2, "<= 2 s"),
+    "cli": ("`launch.py solve`, whole process", 3, "<= 0.8 s"),
+    "explorer_frame": ("Explorer, planar default, slider -> new trajectory's frame in the browser", 6, "<= 0.08 s"),
+    "explorer_dom": ("Explorer, planar default, slider -> the page's DOM shows it", 6, "<= 0.3 s"),
+    "explorer_3d_frame": ("Explorer, 3-D preset, inclination -> new trajectory's frame", 6, "<= 0.2 s"),
+    "explorer_3d_polished": ("Explorer, 3-D preset, inclination -> polished answer", 6, "<= 0.5 s"),
+    "explorer_3d_dom": ("Explorer, 3-D preset, inclination -> the page's DOM shows it", 6, "<= 0.3 s"),
+}
+#: explorer row -> (start problem, the explorer_latency field timed)
+BROWSER_ROWS = {
+    "explorer_frame": ("planar", "arrived_s"), "explorer_dom": ("planar", "dom_s"),
+    "explorer_3d_frame": ("3d", "arrived_s"), "explorer_3d_polished": ("3d", "final_answer_s"),
+    "explorer_3d_dom": ("3d", "dom_s"),
+}
+#: start problem -> bench/explorer_latency.py arguments
+BROWSER_ARGS = {
+    "planar": [],
+    "3d": ["--vehicle", "assets/vehicles/rotating_example.toml", "--slider", "final.inclination", "--values", "50", "90"],
 }
 
 CHILD = r"""
@@ -72,6 +96,8 @@ def call():
     if row == "paper_grid":
         return network_solve(default_problem(options={"mode": "paper", "resimulate": False},
                                              grid={"m": 4000, "n": 200, "K": 300}))
+    if row == "delta3":
+        return network_solve(solver.load_problem("assets/vehicles/delta3.toml"))
     raise SystemExit(f"unknown row {row}")
 
 if row == "api_certified" and not certifies:
@@ -103,10 +129,17 @@ def _env(tree: Path) -> dict:
     return {**os.environ, "PYTHONPATH": str(tree), "RERUN_ANALYTICS": "0"}
 
 
-def run_child(tree: Path, row: str, repeats: int) -> dict:
-    """One child's {times, status, margin_kg}, or {error}."""
+def run_child(tree: Path, row: str, repeats: int, browser_runs: dict | None = None) -> dict:
+    """One child's {times, status, margin_kg}, or {error}. browser_runs caches an explorer run by start problem."""
     if row == "cli":
         return run_cli(tree, repeats)
+    if row in BROWSER_ROWS:
+        start, field = BROWSER_ROWS[row]
+        runs = browser_runs if browser_runs is not None else {}
+        if start not in runs:
+            runs[start] = run_explorer(tree, start, repeats)
+        res = runs[start]
+        return res if "error" in res else dict(times=res[field], status="shown", margin_kg=None)
     p = subprocess.run([sys.executable, "-c", CHILD, row, str(repeats)], cwd=tree, env=_env(tree),
                        capture_output=True, text=True)
     lines = [x for x in p.stdout.splitlines() if x.startswith("{")]
@@ -128,12 +161,25 @@ def run_cli(tree: Path, repeats: int) -> dict:
     return dict(times=times, status="optimal" if code == 0 else f"exit {code}", margin_kg=None)
 
 
+def run_explorer(tree: Path, start: str, trials: int) -> dict:
+    """bench/explorer_latency.py of tree on a start problem: its results (the per-change lists), or {error}."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "latency.json"
+        p = subprocess.run([sys.executable, "bench/explorer_latency.py", "--trials", str(trials), "--no-docs",
+                            "--out", str(out), *BROWSER_ARGS[start]], cwd=tree, env=_env(tree), capture_output=True,
+                           text=True)
+        if p.returncode != 0 or not out.exists():
+            return dict(error=(p.stderr.strip().splitlines() or ["no output"])[-1])
+        return json.loads(out.read_text())
+
+
 def measure(rows: list[str], base: Path, rounds: int) -> dict:
     out = {r: {"baseline": [], "current": []} for r in rows}
     for k in range(rounds):
+        browser_runs = {"baseline": {}, "current": {}}
         for r in rows:
             for who, tree in (("baseline", base), ("current", ROOT)):
-                res = run_child(tree, r, ROWS[r][1])
+                res = run_child(tree, r, ROWS[r][1], browser_runs[who])
                 out[r][who].append(res)
                 t = res.get("times")
                 print(f"round {k + 1}/{rounds} {r} {who}: "
@@ -143,7 +189,7 @@ def measure(rows: list[str], base: Path, rounds: int) -> dict:
 
 
 def _median(runs: list[dict]) -> float | None:
-    t = [x for r in runs for x in (r.get("times") or [])]
+    t = [x for r in runs for x in (r.get("times") or []) if x is not None and x == x]   # a lost frame is nan
     return statistics.median(t) if t else None
 
 
@@ -152,7 +198,7 @@ def summarise(raw: dict) -> list[dict]:
     for r, both in raw.items():
         b, c = _median(both["baseline"]), _median(both["current"])
         last = {who: next((x for x in reversed(both[who]) if "error" not in x), both[who][-1]) for who in both}
-        rows.append(dict(row=r, title=ROWS[r][0], baseline_s=b, current_s=c,
+        rows.append(dict(row=r, title=ROWS[r][0], goal=ROWS[r][2], baseline_s=b, current_s=c,
                          speedup=b / c if b and c else None,
                          baseline_status=last["baseline"].get("status", last["baseline"].get("error")),
                          current_status=last["current"].get("status", last["current"].get("error")),
@@ -162,10 +208,10 @@ def summarise(raw: dict) -> list[dict]:
 
 
 def section(data: dict) -> tuple[str, str, str]:
-    head = ["what", "speed-up (baseline / this tree)", "this tree (s)", "baseline (s)", "margin, this tree (kg)",
-            "margin, baseline (kg)"]
+    head = ["what", "speed-up (baseline / this tree)", "this tree (s)", "baseline (s)", "goal",
+            "margin, this tree (kg)", "margin, baseline (kg)"]
     body = [[r["title"], fmt(r["speedup"], ".2f") + "x" if r["speedup"] else "n/a", fmt(r["current_s"], ".3f"),
-             fmt(r["baseline_s"], ".3f"),
+             fmt(r["baseline_s"], ".3f"), r.get("goal") or "",
              fmt(r["current_margin_kg"], ".2f", r["current_status"] or "n/a"),
              fmt(r["baseline_margin_kg"], ".2f", r["baseline_status"] or "n/a")] for r in data["rows"]]
     md = (f"Baseline: commit `{data['baseline']}`; {data['rounds']} round(s), the trees alternating in each; the "

@@ -42,7 +42,7 @@ from results_io import add_docs_flag, fmt, md_table, publish, write_results  # n
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results" / "speed.json"
-BASELINE = "1b9cc4a"   #: the release before the certified answers and the margin polish's finer stages
+BASELINE = "ef7d69a"   #: any vehicle and orbit with the two-start margin polish, before the lazy imports
 #: where the baseline worktrees live: outside the repository, so nothing that scans the tree sees old files
 BASELINE_DIR = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ascent-network" / "baseline"
 

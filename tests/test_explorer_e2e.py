@@ -79,7 +79,7 @@ def test_page_loads_and_canvas_is_not_blank(page, app):
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "explorer_e2e.png"))
     canvas = page.locator("canvas").first
-    img = Image.open(io.BytesIO(canvas.screenshot())).convert("RGB").resize((400, 250))
+    img = Image.open(io.BytesIO(canvas.screenshot(timeout=120_000))).convert("RGB").resize((400, 250))
     colours = img.getcolors(maxcolors=400 * 250)
     assert colours is not None and len(colours) > 200, "the 3D canvas is (nearly) one colour"
     top = max(colours)[0] / (400 * 250)

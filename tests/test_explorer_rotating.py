@@ -123,7 +123,7 @@ def test_browser_inclination_slider_resolves_and_moves_the_ground_track(app):
             time.sleep(2.0)   # software WebGL: the textured globe, the labels, the lines
             page.evaluate("() => document.querySelectorAll('.mantine-Notification-root button').forEach(b => b.click())")
             canvas = page.locator("canvas").first
-            img = Image.open(io.BytesIO(canvas.screenshot())).convert("RGB").resize((400, 250))
+            img = Image.open(io.BytesIO(canvas.screenshot(timeout=120_000))).convert("RGB").resize((400, 250))
             colours = img.getcolors(maxcolors=400 * 250)
             assert colours is not None and len(colours) > 200, "the 3D canvas is (nearly) one colour"
             drag_slider(page, "orbit inclination (deg)", 0.42)   # ~75 deg

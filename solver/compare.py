@@ -26,6 +26,13 @@ ECI_COLUMNS = ("x", "y", "z", "vx", "vy", "vz")   # a rotating trajectory's iner
 # ---------------------------------------------------------------------------------------------
 # Running the methods
 
+def _failed(entry: dict, what: str, who: str, e: Exception, log) -> dict:
+    """entry marked unavailable by exception e (its error line and traceback), logged as who's failure."""
+    entry.update(available=False, error=f"{what}: {type(e).__name__}: {e}", traceback=traceback.format_exc())
+    log(f"{who}: failed ({type(e).__name__}: {e})")
+    return entry
+
+
 def run_network(prob, mode: str, log=print) -> dict:
     """solve() in one mode; a missing mode (ImportError) or a failure is recorded, not raised."""
     entry = dict(method=f"network-{mode}", kind="network", mode=mode)
@@ -37,10 +44,7 @@ def run_network(prob, mode: str, log=print) -> dict:
         log(f"network [{mode}]: not available ({e})")
         return entry
     except Exception as e:   # noqa: BLE001 -- a failed method is reported, the others still run
-        entry.update(available=False, error=f"mode {mode!r} failed: {type(e).__name__}: {e}",
-                     traceback=traceback.format_exc())
-        log(f"network [{mode}]: failed ({type(e).__name__}: {e})")
-        return entry
+        return _failed(entry, f"mode {mode!r} failed", f"network [{mode}]", e, log)
     wall = time.perf_counter() - t
     entry.update(available=True, solution=sol, wall_total_s=wall)
     log(f"network [{mode}]: {sol.status}, t_f = {sol.summary['flight_time_s']:.4g} s, "
@@ -140,10 +144,7 @@ def run_phases(prob, log=print) -> dict:
         from .baselines import collocation_phases as cp
         res = cp.solve_problem(prob, verbose=True)
     except Exception as e:   # noqa: BLE001 -- a failed method is reported, the others still run
-        entry.update(available=False, error=f"the multi-phase collocation failed: {type(e).__name__}: {e}",
-                     traceback=traceback.format_exc())
-        log(f"collocation (multi-phase): failed ({type(e).__name__}: {e})")
-        return entry
+        return _failed(entry, "the multi-phase collocation failed", "collocation (multi-phase)", e, log)
     wall = time.perf_counter() - t
     try:
         rf = cp.reflight(res)

@@ -389,6 +389,11 @@ class Mission:
         return (r_a - r_p) / (r_a + r_p)
 
     @property
+    def free_insertion(self) -> bool:
+        """Whether the target is reached anywhere on the orbit (the energy-layered network's problems)."""
+        return self.insertion == "free"
+
+    @property
     def orbit_gamma(self) -> float:
         """rad >= 0, the flight-path angle of the target orbit at the insertion radius R0 + h_f."""
         if not self.elliptic:

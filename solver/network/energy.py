@@ -106,7 +106,7 @@ def perifocal_axes(i: float, raan: float, argp: float) -> tuple[np.ndarray, np.n
 
 def flies(problem: Problem) -> bool:
     """Whether the problem asks for the energy network: its target is anywhere on the orbit."""
-    return problem.mission.insertion == "free"
+    return problem.mission.free_insertion
 
 
 def check(problem: Problem) -> None:
@@ -970,6 +970,7 @@ class EnergyModel:
     flown = "attitude"
     diagnosable = False
     interactive: dict = {}
+    own_solve = True               #: solve.solve hands the whole solve to it (its own sweep, polish and plane)
     position_columns = (S_R, S_BETA)
     size_fields: tuple = ()        #: its grid is Grid's, not the problem's
     explorable = False             #: the explorer does not show it yet

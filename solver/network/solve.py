@@ -71,7 +71,7 @@ def polish_solution(sol: Solution, stop=None) -> Solution:
 def _on_flown_plane(model: ArcModel, sol: Solution) -> ArcModel:
     """model flying the launch plane sol flew (a rotating solve's azimuth after its trim, the energy network's
     plane after its polish)."""
-    if hasattr(model, "set_plane"):   # the energy network's
+    if model.own_solve:   # the energy network's plane
         if sol.summary.get("plane_normal") is not None:
             model.set_plane(sol.summary["plane_normal"])
         return model
@@ -132,7 +132,7 @@ def solve(problem: Problem, on_layer=None, cancel=None, *, verdict: bool = True,
     """
     t0 = time.perf_counter()
     model = make_model(problem)
-    if hasattr(model, "solve"):   # the energy network runs its own sweep and polish
+    if model.own_solve:
         return model.solve(on_layer, cancel)
     n = model.n_layers
     sw = run_sweep(model, n, on_layer, cancel)

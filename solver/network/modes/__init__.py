@@ -44,7 +44,7 @@ def mode_of(problem: Problem) -> type[ArcModel]:
     (final.insertion = "free") the energy-layered network (solver.network.energy.EnergyModel). A mode without arcs
     for those dynamics (a rotating-Earth problem in the paper mode) or that aero model (drag only in the paper
     mode), or a target no mode flies to, is a ProblemError, found before anything is built or estimated."""
-    if problem.mission.insertion == "free":   # energy.flies, asked before the energy network is imported
+    if problem.mission.free_insertion:   # energy.flies, asked before the energy network is imported
         from .. import energy
         energy.check(problem)
         return energy.EnergyModel

@@ -29,6 +29,7 @@ class ArcModel(abc.ABC):
     aero_models: ClassVar[tuple[str, ...]] = AERO_MODELS  #: the aero.model values it can fly
     flown: ClassVar[str]                #: "alpha": alpha held between points; "attitude": theta linear between them
     diagnosable: ClassVar[bool] = False  #: a missed goal is settled by solver.network.verdict (finer grid / unreachable)
+    own_solve: ClassVar[bool] = False    #: the model runs the whole solve itself (the energy network)
     interactive: ClassVar[dict]         #: settings (Problem.replace sections) sized for interactive solves
     #: label state columns (solver.network.layout) kept in Solution.positions: where each label is
     position_columns: ClassVar[tuple[int, ...]] = (S_R, S_BETA)
